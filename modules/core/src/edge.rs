@@ -1,0 +1,260 @@
+//! Edges: named lists of `f64` elements, the common currency of wiring, admin tool and bridge.
+
+use std::fmt;
+
+/// The four edges of a module.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum EdgeKind {
+    /// Commands arriving from above.
+    ControlIn,
+    /// Commands sent down.
+    ControlOut,
+    /// Measurements arriving from below.
+    SensorIn,
+    /// Measurements sent up.
+    SensorOut,
+}
+
+impl EdgeKind {
+    /// All four kinds, in a fixed order.
+    pub const ALL: [EdgeKind; 4] = [
+        EdgeKind::ControlIn,
+        EdgeKind::ControlOut,
+        EdgeKind::SensorIn,
+        EdgeKind::SensorOut,
+    ];
+
+    /// The name used in config files and paths: `control_in`, `control_out`, ...
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EdgeKind::ControlIn => "control_in",
+            EdgeKind::ControlOut => "control_out",
+            EdgeKind::SensorIn => "sensor_in",
+            EdgeKind::SensorOut => "sensor_out",
+        }
+    }
+
+    /// Parses the config name of an edge.
+    pub fn parse(s: &str) -> Option<EdgeKind> {
+        EdgeKind::ALL.into_iter().find(|k| k.as_str() == s)
+    }
+
+    /// True for the two output edges.
+    pub fn is_output(self) -> bool {
+        matches!(self, EdgeKind::ControlOut | EdgeKind::SensorOut)
+    }
+
+    /// The input kind an output of this kind may feed (control to control, sensor to sensor).
+    pub fn matching_input(self) -> Option<EdgeKind> {
+        match self {
+            EdgeKind::ControlOut => Some(EdgeKind::ControlIn),
+            EdgeKind::SensorOut => Some(EdgeKind::SensorIn),
+            _ => None,
+        }
+    }
+
+    /// Index into per-kind arrays, in the order of [`EdgeKind::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for EdgeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One element of an edge.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ElementSpec {
+    /// Unique within its edge.
+    pub name: String,
+    /// Physical unit, for display only (`"m"`, `"rad/s"`).
+    pub unit: Option<String>,
+}
+
+/// The element list of one edge.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct EdgeSpec {
+    pub elements: Vec<ElementSpec>,
+}
+
+impl EdgeSpec {
+    /// Elements without units.
+    pub fn new<I, S>(names: I) -> EdgeSpec
+    where
+        I: IntoIterator<Item = S>,
+        S: Into<String>,
+    {
+        EdgeSpec {
+            elements: names
+                .into_iter()
+                .map(|n| ElementSpec {
+                    name: n.into(),
+                    unit: None,
+                })
+                .collect(),
+        }
+    }
+
+    /// Elements named `prefix0`, `prefix1`, ... (for wide edges such as joint vectors).
+    pub fn indexed(prefix: &str, count: usize) -> EdgeSpec {
+        EdgeSpec::new((0..count).map(|i| format!("{prefix}{i}")))
+    }
+
+    /// Appends one element with a unit.
+    pub fn with(mut self, name: &str, unit: &str) -> EdgeSpec {
+        self.elements.push(ElementSpec {
+            name: name.to_string(),
+            unit: Some(unit.to_string()),
+        });
+        self
+    }
+
+    /// Number of elements.
+    pub fn width(&self) -> usize {
+        self.elements.len()
+    }
+
+    /// Index of a named element.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.elements.iter().position(|e| e.name == name)
+    }
+
+    /// The element names, in order.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.elements.iter().map(|e| e.name.as_str())
+    }
+}
+
+/// The four edges a module instance exposes.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Interface {
+    pub control_in: EdgeSpec,
+    pub control_out: EdgeSpec,
+    pub sensor_in: EdgeSpec,
+    pub sensor_out: EdgeSpec,
+}
+
+impl Interface {
+    /// A module with four empty edges.
+    pub fn new() -> Interface {
+        Interface::default()
+    }
+    pub fn control_in(mut self, e: EdgeSpec) -> Interface {
+        self.control_in = e;
+        self
+    }
+    pub fn control_out(mut self, e: EdgeSpec) -> Interface {
+        self.control_out = e;
+        self
+    }
+    pub fn sensor_in(mut self, e: EdgeSpec) -> Interface {
+        self.sensor_in = e;
+        self
+    }
+    pub fn sensor_out(mut self, e: EdgeSpec) -> Interface {
+        self.sensor_out = e;
+        self
+    }
+
+    /// The edge of the given kind.
+    pub fn edge(&self, kind: EdgeKind) -> &EdgeSpec {
+        match kind {
+            EdgeKind::ControlIn => &self.control_in,
+            EdgeKind::ControlOut => &self.control_out,
+            EdgeKind::SensorIn => &self.sensor_in,
+            EdgeKind::SensorOut => &self.sensor_out,
+        }
+    }
+}
+
+/// Read access to an input edge for one cycle.
+///
+/// Values of elements that are not wired, or whose producer has gone quiet, keep their last
+/// value; [`EdgeIn::is_stale`] tells which.
+#[derive(Clone, Copy)]
+pub struct EdgeIn<'a> {
+    values: &'a [f64],
+    stale: &'a [bool],
+}
+
+impl<'a> EdgeIn<'a> {
+    /// Wraps value and staleness slices of equal length.
+    pub fn new(values: &'a [f64], stale: &'a [bool]) -> EdgeIn<'a> {
+        debug_assert_eq!(values.len(), stale.len());
+        EdgeIn { values, stale }
+    }
+
+    /// Value of element `i`; 0.0 for an index past the edge (a module bug, not input).
+    #[inline]
+    pub fn get(&self, i: usize) -> f64 {
+        self.values.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// All values.
+    #[inline]
+    pub fn values(&self) -> &'a [f64] {
+        self.values
+    }
+
+    /// True when element `i` has no fresh producer (never written, timed out, or producer gone).
+    #[inline]
+    pub fn is_stale(&self, i: usize) -> bool {
+        self.stale.get(i).copied().unwrap_or(true)
+    }
+
+    /// True when any element is stale.
+    pub fn any_stale(&self) -> bool {
+        self.stale.iter().any(|s| *s)
+    }
+
+    /// Number of elements.
+    pub fn width(&self) -> usize {
+        self.values.len()
+    }
+}
+
+/// Write access to an output edge for one cycle. The values written persist across cycles
+/// until overwritten, so a module only writes what changed.
+pub struct EdgeOut<'a> {
+    values: &'a mut [f64],
+}
+
+impl<'a> EdgeOut<'a> {
+    pub fn new(values: &'a mut [f64]) -> EdgeOut<'a> {
+        EdgeOut { values }
+    }
+
+    /// Sets element `i`; an index past the edge is ignored (a module bug, caught in debug builds).
+    #[inline]
+    pub fn set(&mut self, i: usize, v: f64) {
+        debug_assert!(i < self.values.len(), "element {i} past edge width");
+        if let Some(slot) = self.values.get_mut(i) {
+            *slot = v;
+        }
+    }
+
+    /// Current value of element `i` (what was last written).
+    #[inline]
+    pub fn get(&self, i: usize) -> f64 {
+        self.values.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// All values, writable in place.
+    #[inline]
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        self.values
+    }
+
+    /// Copies `src` into the start of the edge (as many elements as fit).
+    pub fn copy_from(&mut self, src: &[f64]) {
+        let n = src.len().min(self.values.len());
+        self.values[..n].copy_from_slice(&src[..n]);
+    }
+
+    pub fn width(&self) -> usize {
+        self.values.len()
+    }
+}

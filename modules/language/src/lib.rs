@@ -1,0 +1,1 @@
+//! The tactile language: the DFA file, its interpreter and the four input modes.

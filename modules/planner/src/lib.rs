@@ -1,0 +1,1 @@
+//! Task planner, execution supervisor, task database and dialog manager MMI.

@@ -1,0 +1,1 @@
+//! Proactive execution: intention estimation, filtering, possible intentions, action tendencies and selection.

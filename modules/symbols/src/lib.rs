@@ -1,0 +1,1 @@
+//! Handwriting and gesture recognition: template matching of single- and multi-stroke input.
