@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod cmd;
+mod registry;
 
 /// mca-rs: a modular controller architecture for robots.
 #[derive(Parser, Debug)]
