@@ -101,13 +101,16 @@ impl Registry {
 
 /// Names within a small edit distance of `name`, closest first (for "did you mean").
 pub fn near_names<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let limit = 2.max(name.chars().count() / 4);
     let mut scored: Vec<(usize, &str)> = candidates
         .into_iter()
         .map(|c| (edit_distance(name, c), c))
-        .filter(|(d, c)| *d <= 2.max(name.len() / 3) || c.contains(name))
+        .filter(|(d, c)| *d <= limit || (!name.is_empty() && c.contains(name)))
         .collect();
     scored.sort();
-    scored.into_iter().take(3).map(|(_, c)| c.to_string()).collect()
+    // Only the closest few: a far second guess is noise next to a one-letter typo.
+    let best = scored.first().map_or(0, |(d, _)| *d);
+    scored.into_iter().filter(|(d, _)| *d <= best + 1).take(3).map(|(_, c)| c.to_string()).collect()
 }
 
 fn edit_distance(a: &str, b: &str) -> usize {

@@ -6,6 +6,7 @@ use clap::Parser;
 
 mod cmd;
 mod registry;
+mod system;
 
 /// mca-rs: a modular controller architecture for robots.
 #[derive(Parser, Debug)]

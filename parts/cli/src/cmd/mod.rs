@@ -5,16 +5,56 @@ use std::process::ExitCode;
 use clap::Subcommand;
 
 // To add a command: `mod NAME;` here, a variant to `Command`, an arm to `run`.
+mod bench;
+mod check;
+mod graph;
+mod language;
+mod launch;
+mod mission;
 mod modules;
+mod part;
+mod proactive;
+mod strokes;
+mod tactile;
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Proactive execution offline: replay a PDFI file, plot a run, simulate the serving scenario.
+    Proactive(proactive::Args),
+    /// The tactile language: check a DFA file, run words through it, print the edge id tables.
+    Language(language::Args),
+    /// Run a system: every part of this host as its own process (the embedded default without CONFIG).
+    Launch(launch::Args),
+    /// Run one part of a system in the foreground (what launch spawns).
+    Part(part::Args),
+    /// Validate a system config; errors name file and line.
+    Check(check::Args),
+    /// Draw the module graph of a config as text, dot, json or mermaid.
+    Graph(graph::Args),
+    /// Measure the framework against raw baselines (edge, cycle).
+    Bench(bench::Args),
     /// List the module types this binary knows, with their parameters.
     Modules(modules::Args),
+    /// Run a test mission of thesis 4.5.2 (bottle or cup) in the simulation.
+    Mission(mission::Args),
+    /// Handwriting and gesture templates: evaluate, classify, record, list.
+    Strokes(strokes::Args),
+    /// Tactile sensing: contacts of an image, simulated gestures, recording and replay.
+    Tactile(tactile::Args),
 }
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
+        Command::Proactive(a) => proactive::run(a),
+        Command::Language(a) => language::run(a),
+        Command::Launch(a) => launch::run(a),
+        Command::Part(a) => part::run(a),
+        Command::Check(a) => check::run(a),
+        Command::Graph(a) => graph::run(a),
+        Command::Bench(a) => bench::run(a),
         Command::Modules(a) => modules::run(a),
+        Command::Mission(a) => mission::run(a),
+        Command::Strokes(a) => strokes::run(a),
+        Command::Tactile(a) => tactile::run(a),
     }
 }

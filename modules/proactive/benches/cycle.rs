@@ -1,0 +1,2 @@
+//! Placeholder so the workspace manifest parses until the proactive benchmark lands.
+fn main() {}

@@ -1,0 +1,99 @@
+//! `mca bench cycle`: lateness and achieved rate of a 1 kHz framework thread against a bare
+//! absolute-deadline loop (same sleep and spin) in the same run. Target: p50 and p99 lateness no
+//! more than 10 % or 5 us above the bare loop, whichever is larger; rate within 0.1 %.
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use mca_runtime::clock::{mono_ns, set_low_timer_slack, sleep_until};
+use mca_runtime::stats::percentile;
+use mca_runtime::{RunOptions, run_part};
+
+use super::{emit, unique_prefix};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Print one JSON object per case.
+    #[arg(long)]
+    json: bool,
+    /// Seconds per measurement.
+    #[arg(long, default_value_t = 5.0)]
+    seconds: f64,
+}
+
+const PERIOD_NS: u64 = 1_000_000;
+const SPIN_NS: u64 = 50_000;
+
+/// The bare loop: lateness of every wake-up, and the achieved rate.
+fn bare(seconds: f64) -> (Vec<u64>, f64) {
+    std::thread::spawn(move || {
+        set_low_timer_slack();
+        let n = (seconds * 1e9 / PERIOD_NS as f64) as usize;
+        let mut late = Vec::with_capacity(n);
+        let mut deadline = mono_ns() + PERIOD_NS;
+        let first = deadline;
+        let mut last = deadline;
+        for _ in 0..n {
+            let t = sleep_until(deadline, SPIN_NS);
+            late.push(t - deadline);
+            last = t;
+            deadline += PERIOD_NS;
+            let now = mono_ns();
+            if now > deadline {
+                deadline += (now - deadline) / PERIOD_NS * PERIOD_NS;
+            }
+        }
+        let rate = (n - 1) as f64 / ((last - first) as f64 / 1e9);
+        (late, rate)
+    })
+    .join()
+    .unwrap_or_default()
+}
+
+fn framework(seconds: f64) -> anyhow::Result<mca_runtime::StatsSummary> {
+    let text = r#"[system]
+name = "bench-cycle"
+[parts.rt.threads.main]
+cycle = "1ms"
+spin = "50us"
+[modules.plant]
+type = "demo.plant"
+part = "rt"
+"#;
+    let registry = crate::registry::registry()?;
+    let sys = mca_config::load_str("bench-cycle.toml", text, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let opts = RunOptions {
+        prefix: unique_prefix("cycle"),
+        stop: Arc::new(AtomicBool::new(false)),
+        duration: Some(Duration::from_secs_f64(seconds)),
+    };
+    let report = run_part(&sys, "rt", &registry, &opts, |_| {})?;
+    report.threads.into_iter().next().ok_or_else(|| anyhow::anyhow!("the benchmark thread reported nothing"))
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let (late, base_rate) = bare(a.seconds);
+    let ours = framework(a.seconds)?;
+    let b50 = percentile(&late, 0.5) as f64 / 1e3;
+    let b99 = percentile(&late, 0.99) as f64 / 1e3;
+    let rate_error = (ours.rate_hz - 1000.0).abs() / 1000.0;
+    let base_rate_error = (base_rate - 1000.0).abs() / 1000.0;
+    let allowed = |b: f64| (b * 1.10).max(b + 5.0);
+    let met = ours.lateness_p50_us <= allowed(b50) && ours.lateness_p99_us <= allowed(b99) && rate_error <= 0.001;
+    emit(
+        a.json,
+        &serde_json::json!({
+            "case": "1kHz",
+            "p50_us": ours.lateness_p50_us, "baseline_p50_us": b50, "ratio_p50": ours.lateness_p50_us / b50.max(1e-3),
+            "p99_us": ours.lateness_p99_us, "baseline_p99_us": b99, "ratio_p99": ours.lateness_p99_us / b99.max(1e-3),
+            "rate_hz": ours.rate_hz, "baseline_rate_hz": base_rate,
+            "rate_error": rate_error, "baseline_rate_error": base_rate_error,
+            "overruns": ours.overruns, "cycles": ours.cycles, "baseline_cycles": late.len(),
+            "mean_exec_us": ours.mean_exec_us,
+            "target_met": met,
+        }),
+    );
+    Ok(if met { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}

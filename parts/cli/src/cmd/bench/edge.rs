@@ -1,0 +1,155 @@
+//! `mca bench edge`: one-way latency (round trip / 2) of raw iceoryx2 ping-pong between two
+//! processes against the same ping-pong through `bench.ping` and `bench.echo` modules in two
+//! parts, both spinning. Targets: `ratio_p50` <= 1.10, `ratio_p99` <= 1.20.
+
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use mca_runtime::stats::percentile;
+use mca_runtime::{RunOptions, Transport, rawbench, run_part};
+
+use super::{emit, unique_prefix};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Print one JSON object per case.
+    #[arg(long)]
+    json: bool,
+    /// Measured round trips per case and side.
+    #[arg(long, default_value_t = 20_000)]
+    rounds: usize,
+    /// Round trips discarded first.
+    #[arg(long, default_value_t = 2_000)]
+    warmup: usize,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct PeerArgs {
+    #[arg(long)]
+    prefix: String,
+    #[arg(long)]
+    width: usize,
+}
+
+/// Runs the raw echo until SIGTERM.
+pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
+    let stop = rawbench::stop_flag();
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    let t = Transport::new(&a.prefix)?;
+    rawbench::raw_echo(&t, a.width, &stop)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+struct Peer(Child);
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        // SAFETY: kill(2) on our own, not yet reaped child.
+        unsafe {
+            libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(args: &[&str]) -> anyhow::Result<Peer> {
+    let exe = std::env::current_exe()?;
+    let child = Command::new(exe).args(args).stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("starting the benchmark peer")?;
+    Ok(Peer(child))
+}
+
+fn config(width: usize, rounds: usize) -> String {
+    format!(
+        r#"[system]
+name = "bench-edge"
+[parts.ping.threads.main]
+cycle = "input"
+[parts.echo.threads.main]
+cycle = "input"
+[modules.ping]
+type = "bench.ping"
+part = "ping"
+params = {{ width = {width}, rounds = {rounds} }}
+[modules.echo]
+type = "bench.echo"
+part = "echo"
+params = {{ width = {width} }}
+[[edges]]
+from = "ping.control_out"
+to = "echo.control_in"
+[[edges]]
+from = "echo.sensor_out"
+to = "ping.sensor_in"
+"#
+    )
+}
+
+fn raw_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {
+    let w = width.to_string();
+    let _peer = spawn(&["bench", "raw-echo", "--prefix", prefix, "--width", &w])?;
+    let t = Transport::new(prefix)?;
+    let rtts = rawbench::raw_ping(&t, width, a.warmup, a.rounds, Duration::from_secs(120))?;
+    Ok(rtts)
+}
+
+fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {
+    let dir = std::env::temp_dir().join(format!("mca-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join(format!("edge-{width}.toml"));
+    std::fs::write(&path, config(width, a.rounds + a.warmup))?;
+    let registry = crate::registry::registry()?;
+    let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let path_s = path.display().to_string();
+    let _peer = spawn(&["part", &path_s, "echo", "--prefix", prefix])?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let opts = RunOptions { prefix: prefix.to_string(), stop: stop.clone(), duration: None };
+    let _ = mca_demo_modules::ping_stats();
+    let runner = std::thread::spawn(move || run_part(&sys, "ping", &registry, &opts, |_| {}));
+    let started = Instant::now();
+    let mut rtts = Vec::new();
+    while rtts.len() < a.rounds + a.warmup && started.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
+    }
+    stop.store(true, Ordering::SeqCst);
+    let _ = runner.join();
+    let _ = std::fs::remove_dir_all(&dir);
+    if rtts.len() < a.rounds + a.warmup {
+        anyhow::bail!("framework ping-pong made only {} round trips", rtts.len());
+    }
+    Ok(rtts.split_off(a.warmup))
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let mut all_met = true;
+    for (case, width) in [("8B", 1usize), ("4KiB", 512usize)] {
+        let prefix = unique_prefix(&format!("edge{width}"));
+        // Alternate baseline and framework twice so drift in machine load hits both alike.
+        let mut raw = Vec::new();
+        let mut ours = Vec::new();
+        for _ in 0..2 {
+            raw.extend(raw_case(width, &a, &prefix)?);
+            ours.extend(framework_case(width, &a, &prefix)?);
+        }
+        let half = |v: &[u64], q| percentile(v, q) as f64 / 2.0;
+        let (p50, p99) = (half(&ours, 0.5), half(&ours, 0.99));
+        let (b50, b99) = (half(&raw, 0.5), half(&raw, 0.99));
+        let met = p50 / b50 <= 1.10 && p99 / b99 <= 1.20;
+        all_met &= met;
+        emit(
+            a.json,
+            &serde_json::json!({
+                "case": case,
+                "bytes": width * 8,
+                "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
+                "p99_ns": p99, "baseline_p99_ns": b99, "ratio_p99": p99 / b99,
+                "samples": ours.len(), "baseline_samples": raw.len(),
+                "target_ratio_p50": 1.10, "target_ratio_p99": 1.20, "target_met": met,
+            }),
+        );
+    }
+    Ok(if all_met { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}

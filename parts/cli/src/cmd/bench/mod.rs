@@ -1,0 +1,54 @@
+//! `mca bench NAME [--json]`: the framework measured against a baseline in the same run.
+//! With `--json` every case is one JSON line: `case`, each figure beside its `baseline_` twin,
+//! and `ratio_<figure>` = ours / baseline.
+
+use std::process::ExitCode;
+
+mod cycle;
+mod edge;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(subcommand)]
+    which: Which,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Which {
+    /// Ping-pong between two parts through framework modules vs raw iceoryx2 (8 B and 4 KiB).
+    Edge(edge::Args),
+    /// Lateness and rate of a 1 kHz framework thread vs a bare absolute-deadline loop.
+    Cycle(cycle::Args),
+    /// The raw iceoryx2 echo peer process of `bench edge` (started by it).
+    #[command(hide = true)]
+    RawEcho(edge::PeerArgs),
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match args.which {
+        Which::Edge(a) => edge::run(a),
+        Which::Cycle(a) => cycle::run(a),
+        Which::RawEcho(a) => edge::raw_echo(a),
+    }
+}
+
+/// Prints one result line: JSON, or an aligned text row.
+pub(crate) fn emit(json: bool, obj: &serde_json::Value) {
+    if json {
+        println!("{obj}");
+    } else if let Some(map) = obj.as_object() {
+        let fields: Vec<String> = map
+            .iter()
+            .map(|(k, v)| match v.as_f64() {
+                Some(f) if v.is_f64() => format!("{k}={f:.3}"),
+                _ => format!("{k}={v}"),
+            })
+            .collect();
+        println!("{}", fields.join("  "));
+    }
+}
+
+/// A unique prefix per benchmark run so concurrent runs never meet.
+pub(crate) fn unique_prefix(what: &str) -> String {
+    format!("bench-{what}-{}", std::process::id())
+}

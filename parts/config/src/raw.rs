@@ -1,0 +1,132 @@
+//! Stage one: the raw serde shape of a config file. Unknown fields are rejected here, with the
+//! line they are on; nothing is cross-checked yet (that is `check.rs`).
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// One config file as written.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawFile {
+    /// Other files to read, relative to this one.
+    #[serde(default)]
+    pub include: Vec<Spanned<String>>,
+    pub system: Option<Spanned<RawSystem>>,
+    #[serde(default)]
+    pub hosts: BTreeMap<Spanned<String>, Spanned<RawHost>>,
+    #[serde(default)]
+    pub parts: BTreeMap<Spanned<String>, Spanned<RawPart>>,
+    #[serde(default)]
+    pub groups: BTreeMap<Spanned<String>, Spanned<RawGroup>>,
+    #[serde(default)]
+    pub modules: BTreeMap<Spanned<String>, Spanned<RawModule>>,
+    #[serde(default)]
+    pub edges: Vec<Spanned<RawEdge>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSystem {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawHost {
+    /// Address the host's bridge listens on, `ip:port`.
+    pub address: Spanned<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPart {
+    #[serde(default)]
+    pub description: String,
+    pub host: Option<Spanned<String>>,
+    /// `never`, `on-failure`, `always`.
+    pub restart: Option<Spanned<String>>,
+    pub max_restarts: Option<u32>,
+    /// First restart delay; doubles each time up to 10 s.
+    pub backoff: Option<Spanned<String>>,
+    /// Module failure policy for every module of the part: `ignore`, `skip-cycle`, `stop-part`.
+    pub on_error: Option<Spanned<String>>,
+    #[serde(default)]
+    pub threads: BTreeMap<Spanned<String>, Spanned<RawThread>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawThread {
+    /// `"1ms"`, `"100us"`, `"0.1s"`, or `"input"` for a thread that runs whenever an input arrives.
+    pub cycle: Option<Spanned<String>>,
+    /// SCHED_FIFO priority 1-99; absent for normal scheduling.
+    pub priority: Option<Spanned<i64>>,
+    /// CPU to pin the thread to.
+    pub cpu: Option<Spanned<i64>>,
+    /// How long before each deadline to stop sleeping and spin.
+    pub spin: Option<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGroup {
+    #[serde(default)]
+    pub description: String,
+    pub parent: Option<Spanned<String>>,
+    #[serde(default)]
+    pub control_in: BTreeMap<String, Spanned<OneOrMany>>,
+    #[serde(default)]
+    pub control_out: BTreeMap<String, Spanned<OneOrMany>>,
+    #[serde(default)]
+    pub sensor_in: BTreeMap<String, Spanned<OneOrMany>>,
+    #[serde(default)]
+    pub sensor_out: BTreeMap<String, Spanned<OneOrMany>>,
+}
+
+/// A group's exposed input element may fan out to several children.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
+}
+
+impl OneOrMany {
+    pub fn items(&self) -> Vec<&str> {
+        match self {
+            OneOrMany::One(s) => vec![s.as_str()],
+            OneOrMany::Many(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawModule {
+    #[serde(rename = "type")]
+    pub type_name: Spanned<String>,
+    pub part: Spanned<String>,
+    pub thread: Option<Spanned<String>>,
+    pub group: Option<Spanned<String>>,
+    #[serde(default)]
+    pub description: String,
+    pub on_error: Option<Spanned<String>>,
+    #[serde(default)]
+    pub params: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawEdge {
+    pub from: Spanned<String>,
+    pub to: Spanned<String>,
+    /// The consumer reads the value of the previous cycle: breaks a loop inside one thread.
+    #[serde(default)]
+    pub delay: bool,
+    /// Age after which the consumer reports the input stale; default three producer cycles.
+    pub stale_after: Option<Spanned<String>>,
+}

@@ -1,0 +1,71 @@
+//! Time and scheduling: CLOCK_MONOTONIC in nanoseconds, sleeping to absolute deadlines with a
+//! final spin, timer slack, SCHED_FIFO and CPU pinning.
+//!
+//! Sleeping to an absolute deadline lands ~90 us late with the default 50 us timer slack on
+//! these machines; with the slack at 1 ns and a short spin before the deadline a 1 kHz loop
+//! starts within a few microseconds of its deadline.
+
+/// CLOCK_MONOTONIC now, in nanoseconds. One clock for every process of the host.
+#[inline]
+pub fn mono_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until `deadline_ns - spin_ns` on the monotonic clock, then spins until `deadline_ns`.
+/// Returns the time at which it returned.
+#[inline]
+pub fn sleep_until(deadline_ns: u64, spin_ns: u64) -> u64 {
+    let wake = deadline_ns.saturating_sub(spin_ns);
+    if mono_ns() < wake {
+        let ts = libc::timespec {
+            tv_sec: (wake / 1_000_000_000) as libc::time_t,
+            tv_nsec: (wake % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: plain syscall with a valid timespec; an EINTR wake-up is fine: we spin after.
+        unsafe {
+            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut());
+        }
+    }
+    loop {
+        let now = mono_ns();
+        if now >= deadline_ns {
+            return now;
+        }
+        std::hint::spin_loop();
+    }
+}
+
+/// Sets the calling thread's timer slack to 1 ns so absolute sleeps wake on time.
+pub fn set_low_timer_slack() {
+    // SAFETY: PR_SET_TIMERSLACK takes an integer argument and affects only the calling thread.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0);
+    }
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority`. Fails without CAP_SYS_NICE.
+pub fn set_fifo_priority(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid sched_param.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+}
+
+/// Pins the calling thread to one CPU.
+pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+    // SAFETY: cpu_set_t is plain data; CPU_SET writes within it for cpu < CPU_SETSIZE (checked).
+    unsafe {
+        if cpu >= libc::CPU_SETSIZE as usize {
+            return Err(format!("cpu {cpu} out of range"));
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        let rc = libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+    }
+}

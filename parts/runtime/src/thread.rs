@@ -1,0 +1,401 @@
+//! One thread of a part: its cycle loop (absolute deadlines or input-triggered), the sense and
+//! control passes, input gathering, publishing, and the supervisor policy for module failures.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use mca_config::{ErrorPolicy, Trigger};
+use mca_core::{ControlIo, Cycle, EdgeIn, EdgeKind, EdgeOut, ModuleError, ParamValue, SenseIo};
+
+use crate::clock::{mono_ns, pin_to_cpu, set_fifo_priority, set_low_timer_slack, sleep_until};
+use crate::stats::ThreadStats;
+use crate::transport::{EdgePublisher, EdgeSubscriber, Transport, TransportError};
+use crate::wiring::{InputRun, ModulePlan, SlotData, Source, ThreadPlan};
+
+/// A request to a running thread.
+pub enum ThreadCommand {
+    /// Change a module parameter; the reply carries the checked value or the refusal.
+    SetParam {
+        module: String,
+        name: String,
+        value: String,
+        reply: Sender<Result<ParamValue, String>>,
+    },
+}
+
+/// Shared between a thread, its part and the admin tool.
+pub struct ThreadShared {
+    pub stats: Mutex<ThreadStats>,
+}
+
+const CI: usize = 0;
+const CO: usize = 1;
+const SI: usize = 2;
+const SO: usize = 3;
+
+/// Per-module edge memory of a running thread.
+struct Bufs {
+    edge: [Vec<f64>; 4],
+    stale: [Vec<bool>; 4],
+    /// Monotonic ns of the last successful write of each output (0: never).
+    stamp: [u64; 4],
+}
+
+/// Refresh iceoryx2 connections this often, so parts that start later are found.
+const REFRESH_NS: u64 = 100_000_000;
+/// Publish statistics to the shared copy this often.
+const STATS_NS: u64 = 50_000_000;
+/// An input-triggered thread spins this long without input before it starts napping.
+const IDLE_SPIN_NS: u64 = 20_000_000;
+/// An input-triggered thread runs a cycle at least this often, so its outputs stay fresh and a
+/// module that starts a conversation (a ping, a request) gets to run without input.
+const IDLE_CYCLE_NS: u64 = 100_000_000;
+
+pub struct ThreadRunner {
+    plan: ThreadPlan,
+    bufs: Vec<Bufs>,
+    pubs: Vec<EdgePublisher>,
+    subs: Vec<EdgeSubscriber>,
+    slot_cache: Vec<SlotData>,
+    stats: ThreadStats,
+    shared: Arc<ThreadShared>,
+    stop: Arc<AtomicBool>,
+    failed: Arc<AtomicBool>,
+    commands: Receiver<ThreadCommand>,
+    t0_ns: u64,
+    count: u64,
+    /// Modules whose sense pass failed this cycle (reused to keep the cycle allocation-free).
+    skip: Vec<bool>,
+}
+
+impl ThreadRunner {
+    /// Creates the thread's iceoryx2 ports; must run on the thread that will use them.
+    pub fn new(
+        plan: ThreadPlan,
+        transport: &Transport,
+        shared: Arc<ThreadShared>,
+        stop: Arc<AtomicBool>,
+        failed: Arc<AtomicBool>,
+        commands: Receiver<ThreadCommand>,
+        t0_ns: u64,
+    ) -> Result<(ThreadRunner, crate::transport::EdgeNode), TransportError> {
+        let node = transport.node(&format!("{}/{}", plan.part, plan.name))?;
+        let pubs = plan.publications.iter().map(|(n, w)| node.publisher(n, *w)).collect::<Result<Vec<_>, _>>()?;
+        let subs = plan.subscriptions.iter().map(|n| node.subscriber(n)).collect::<Result<Vec<_>, _>>()?;
+        let bufs = plan
+            .modules
+            .iter()
+            .map(|m| Bufs {
+                edge: m.widths.map(|w| vec![0.0; w]),
+                stale: m.widths.map(|w| vec![true; w]),
+                stamp: [0; 4],
+            })
+            .collect();
+        let cycle_ns = plan.trigger.period().map_or(0, |d| d.as_nanos() as u64);
+        let stats = ThreadStats::new(&plan.part, &plan.name, cycle_ns);
+        let slot_cache = vec![SlotData::default(); plan.slot_inputs.len()];
+        Ok((
+            ThreadRunner { skip: vec![false; plan.modules.len()], plan, bufs, pubs, subs, slot_cache, stats, shared, stop, failed, commands, t0_ns, count: 0 },
+            node,
+        ))
+    }
+
+    fn apply_scheduling(&self) {
+        set_low_timer_slack();
+        if let Some(p) = self.plan.priority
+            && let Err(e) = set_fifo_priority(p)
+        {
+            tracing::warn!(thread = %self.plan.name, "SCHED_FIFO priority {p} not available ({e}); running with normal scheduling");
+        }
+        if let Some(c) = self.plan.cpu
+            && let Err(e) = pin_to_cpu(c)
+        {
+            tracing::warn!(thread = %self.plan.name, "cannot pin to cpu {c} ({e}); running unpinned");
+        }
+    }
+
+    /// Runs until the stop flag is set. Calls every module's `shutdown` at the end.
+    pub fn run(mut self) -> ThreadStats {
+        self.apply_scheduling();
+        match self.plan.trigger {
+            Trigger::Periodic(period) => self.run_periodic(period),
+            Trigger::Input => self.run_triggered(),
+        }
+        for m in &mut self.plan.modules {
+            let _ = catch_unwind(AssertUnwindSafe(|| m.module.shutdown()));
+        }
+        self.publish_stats();
+        self.stats
+    }
+
+    fn run_periodic(&mut self, period: Duration) {
+        let period = period.as_nanos() as u64;
+        let spin = self.plan.spin_ns.min(period);
+        let mut deadline = mono_ns() + period.min(1_000_000);
+        let mut last_refresh = 0;
+        let mut last_stats = 0;
+        while !self.stop.load(Ordering::Relaxed) {
+            let start = sleep_until(deadline, spin);
+            self.poll_inputs();
+            self.cycle(deadline, period);
+            let end = mono_ns();
+            self.stats.record(start, start - deadline, end - start);
+            deadline += period;
+            if end > deadline {
+                self.stats.overruns += 1;
+                // Stay on the original grid: skip the deadlines already missed.
+                let missed = (end - deadline) / period;
+                if missed > 0 {
+                    self.stats.skipped += missed;
+                    deadline += missed * period;
+                }
+            }
+            self.housekeeping(end, &mut last_refresh, &mut last_stats);
+        }
+    }
+
+    fn run_triggered(&mut self) {
+        let mut last_input = mono_ns();
+        let mut last_cycle = 0;
+        let mut last_refresh = 0;
+        let mut last_stats = 0;
+        while !self.stop.load(Ordering::Relaxed) {
+            let got = self.poll_inputs();
+            if got || mono_ns() - last_cycle > IDLE_CYCLE_NS {
+                let start = mono_ns();
+                self.cycle(start, 0);
+                let end = mono_ns();
+                self.stats.record(start, 0, end - start);
+                last_cycle = end;
+                if got {
+                    last_input = end;
+                }
+                self.housekeeping(end, &mut last_refresh, &mut last_stats);
+            } else {
+                let now = mono_ns();
+                if now - last_input > IDLE_SPIN_NS {
+                    std::thread::sleep(Duration::from_micros(200));
+                } else {
+                    std::hint::spin_loop();
+                }
+                self.housekeeping(now, &mut last_refresh, &mut last_stats);
+            }
+        }
+    }
+
+    fn housekeeping(&mut self, now: u64, last_refresh: &mut u64, last_stats: &mut u64) {
+        if now - *last_refresh > REFRESH_NS {
+            *last_refresh = now;
+            for p in &self.pubs {
+                p.refresh();
+            }
+            for s in &self.subs {
+                s.refresh();
+            }
+            self.handle_commands();
+        }
+        if now - *last_stats > STATS_NS {
+            *last_stats = now;
+            self.publish_stats();
+        }
+    }
+
+    fn publish_stats(&self) {
+        if let Ok(mut s) = self.shared.stats.lock() {
+            s.clone_from(&self.stats);
+        }
+    }
+
+    fn handle_commands(&mut self) {
+        while let Ok(cmd) = self.commands.try_recv() {
+            match cmd {
+                ThreadCommand::SetParam { module, name, value, reply } => {
+                    let result = match self.plan.modules.iter_mut().find(|m| m.name == module) {
+                        None => Err(format!("module '{module}' is not in thread {}", self.plan.name)),
+                        Some(m) => match m.params.set_text(&name, &value) {
+                            Err(e) => Err(e.to_string()),
+                            Ok(v) => {
+                                let params = m.params.clone();
+                                match catch_unwind(AssertUnwindSafe(|| m.module.param_changed(&name, &v, &params))) {
+                                    Ok(Ok(())) => Ok(v),
+                                    Ok(Err(e)) => Err(format!("module refused: {e}")),
+                                    Err(_) => Err("module panicked in param_changed".into()),
+                                }
+                            }
+                        },
+                    };
+                    let _ = reply.send(result);
+                }
+            }
+        }
+    }
+
+    /// Receives remote samples and reads cross-thread slots. True when a remote sample arrived.
+    fn poll_inputs(&mut self) -> bool {
+        let mut got = false;
+        for s in &mut self.subs {
+            match s.poll() {
+                Ok(g) => got |= g,
+                Err(e) => tracing::warn!("{e}"),
+            }
+        }
+        for (i, slot) in self.plan.slot_inputs.iter().enumerate() {
+            if let Ok(d) = slot.inner.lock() {
+                let cache = &mut self.slot_cache[i];
+                cache.values.clone_from(&d.values);
+                cache.stamp_ns = d.stamp_ns;
+            }
+        }
+        got
+    }
+
+    /// One cycle: sense pass, control pass, publish. `due_ns` is the deadline (monotonic).
+    fn cycle(&mut self, due_ns: u64, period_ns: u64) {
+        let cycle = Cycle {
+            count: self.count,
+            now: Duration::from_nanos(due_ns.saturating_sub(self.t0_ns)),
+            period: Duration::from_nanos(period_ns),
+        };
+        self.count += 1;
+        let now = mono_ns();
+        self.skip.fill(false);
+        for oi in 0..self.plan.sense_order.len() {
+            let li = self.plan.sense_order[oi];
+            self.gather(li, EdgeKind::SensorIn, now);
+            let m = &mut self.plan.modules[li];
+            let b = &mut self.bufs[li];
+            let [ci, _co, si, so] = &mut b.edge;
+            let mut io = SenseIo {
+                sensor_in: EdgeIn::new(si, &b.stale[SI]),
+                control_in: EdgeIn::new(ci, &b.stale[CI]),
+                sensor_out: EdgeOut::new(so),
+            };
+            let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
+            if self.outcome(li, r, "sense") {
+                self.bufs[li].stamp[SO] = due_ns;
+            } else {
+                self.skip[li] = true;
+            }
+        }
+        for oi in 0..self.plan.control_order.len() {
+            let li = self.plan.control_order[oi];
+            if self.skip[li] {
+                continue;
+            }
+            self.gather(li, EdgeKind::ControlIn, now);
+            let m = &mut self.plan.modules[li];
+            let b = &mut self.bufs[li];
+            let [ci, co, si, so] = &mut b.edge;
+            let mut io = ControlIo {
+                control_in: EdgeIn::new(ci, &b.stale[CI]),
+                sensor_in: EdgeIn::new(si, &b.stale[SI]),
+                sensor_out: so,
+                control_out: EdgeOut::new(co),
+            };
+            let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
+            if self.outcome(li, r, "control") {
+                self.bufs[li].stamp[CO] = due_ns;
+            }
+        }
+        self.publish(due_ns);
+    }
+
+    /// Applies the supervisor policy; true when the module's outputs count as fresh.
+    fn outcome(&mut self, li: usize, r: std::thread::Result<Result<(), ModuleError>>, pass: &str) -> bool {
+        let err = match r {
+            Ok(Ok(())) => return true,
+            Ok(Err(e)) => e,
+            Err(p) => {
+                let msg = p
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| p.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "panic".into());
+                ModuleError::Fatal(format!("panicked: {msg}"))
+            }
+        };
+        self.stats.module_errors += 1;
+        let m = &self.plan.modules[li];
+        let n = self.stats.module_errors;
+        if n == 1 || n.is_power_of_two() {
+            tracing::error!(module = %m.name, "{pass} failed ({} so far, policy {}): {err}", n, m.on_error.as_str());
+        }
+        match m.on_error {
+            ErrorPolicy::Ignore => true,
+            ErrorPolicy::SkipCycle => false,
+            ErrorPolicy::StopPart => {
+                tracing::error!(module = %m.name, "stopping the part (on_error = stop-part)");
+                self.failed.store(true, Ordering::SeqCst);
+                self.stop.store(true, Ordering::SeqCst);
+                false
+            }
+        }
+    }
+
+    /// Copies a module's input runs of one kind from their sources and marks staleness.
+    #[inline]
+    fn gather(&mut self, li: usize, kind: EdgeKind, now: u64) {
+        let k = kind.index();
+        let mut dst = std::mem::take(&mut self.bufs[li].edge[k]);
+        let mut stale = std::mem::take(&mut self.bufs[li].stale[k]);
+        let runs: &[InputRun] = &self.plan.modules[li].runs;
+        for r in runs.iter().filter(|r| r.kind == kind) {
+            let (src, stamp): (Option<&[f64]>, u64) = match r.source {
+                Source::Local { module, kind } => {
+                    let b = &self.bufs[module];
+                    (Some(b.edge[kind.index()].as_slice()), b.stamp[kind.index()])
+                }
+                Source::Slot(i) => {
+                    let c = &self.slot_cache[i];
+                    (Some(c.values.as_slice()), c.stamp_ns)
+                }
+                Source::Remote(i) => {
+                    let s = &self.subs[i];
+                    (s.values(), s.header().map_or(0, |h| h.stamp_ns))
+                }
+            };
+            // A producer of another build may publish another width: treat as stale, never index past.
+            let from = src.and_then(|s| s.get(r.src..r.src + r.len));
+            let fresh = from.is_some() && stamp != 0 && now.saturating_sub(stamp) <= r.stale_after_ns;
+            if let (Some(from), Some(to)) = (from, dst.get_mut(r.dst..r.dst + r.len)) {
+                to.copy_from_slice(from);
+            }
+            if let Some(st) = stale.get_mut(r.dst..r.dst + r.len) {
+                st.fill(!fresh);
+            }
+        }
+        self.bufs[li].edge[k] = dst;
+        self.bufs[li].stale[k] = stale;
+    }
+
+    fn publish(&mut self, due_ns: u64) {
+        for (li, m) in self.plan.modules.iter().enumerate() {
+            let b = &self.bufs[li];
+            publish_module(m, b, due_ns, &mut self.pubs);
+        }
+    }
+}
+
+fn publish_module(m: &ModulePlan, b: &Bufs, due_ns: u64, pubs: &mut [EdgePublisher]) {
+    for &(kind, pi) in &m.remote_outputs {
+        let k = kind.index();
+        if b.stamp[k] == due_ns
+            && let Some(p) = pubs.get_mut(pi)
+            && let Err(e) = p.send(&b.edge[k], b.stamp[k])
+        {
+            tracing::warn!("{e}");
+        }
+    }
+    for (kind, slot) in &m.slot_outputs {
+        let k = kind.index();
+        if b.stamp[k] == due_ns
+            && let Ok(mut d) = slot.inner.lock()
+        {
+            d.values.clone_from(&b.edge[k]);
+            d.stamp_ns = b.stamp[k];
+        }
+    }
+}

@@ -1,0 +1,301 @@
+//! iceoryx2 publish-subscribe between parts: the only file of the runtime that names iceoryx2.
+//!
+//! Each output edge that feeds another part is one service, `PREFIX/SYSTEM/MODULE/EDGE`, carrying
+//! `[f64]` slices of the edge's width with an [`EdgeHeader`]. Latest-value semantics come from the
+//! service settings: a one-sample subscriber buffer with safe overflow (a slow consumer overwrites,
+//! never blocks the producer) and a history of one (a late joiner gets the current value).
+
+use core::fmt::Debug;
+
+use iceoryx2::node::NodeView;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+
+/// Sequence number and producer timestamp of every sample.
+#[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+pub struct EdgeHeader {
+    /// Counts samples of this edge from 1.
+    pub seq: u64,
+    /// CLOCK_MONOTONIC of the producer's cycle, in ns (one clock for all parts of a host).
+    pub stamp_ns: u64,
+}
+
+/// A transport failure, with the service it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// The node, service or port could not be created.
+    #[error("iceoryx2 {what} for '{service}': {detail}")]
+    Setup {
+        what: &'static str,
+        service: String,
+        detail: String,
+    },
+    /// Sending failed.
+    #[error("iceoryx2 send on '{service}': {detail}")]
+    Send { service: String, detail: String },
+    /// Receiving failed.
+    #[error("iceoryx2 receive on '{service}': {detail}")]
+    Receive { service: String, detail: String },
+}
+
+fn setup(what: &'static str, service: &str, e: impl Debug) -> TransportError {
+    TransportError::Setup {
+        what,
+        service: service.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// iceoryx2 settings for one system prefix: the file prefix keeps the shared-memory files of
+/// concurrently running systems (and tests) apart and countable.
+#[derive(Clone)]
+pub struct Transport {
+    config: Config,
+    prefix: String,
+}
+
+/// Turns a free-form prefix into a valid iceoryx2 file prefix.
+fn file_prefix(prefix: &str) -> String {
+    let clean: String = prefix
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .take(40)
+        .collect();
+    format!("mca_{clean}_")
+}
+
+impl Transport {
+    /// Settings for a service prefix (e.g. `mca` or a test's unique name).
+    pub fn new(prefix: &str) -> Result<Transport, TransportError> {
+        // Quiet the "no config file" notice: the settings are made here, not read from a file.
+        set_log_level(LogLevel::Error);
+        let mut config = Config::default();
+        let fp = file_prefix(prefix);
+        config.global.prefix = FileName::new(fp.as_bytes()).map_err(|e| setup("file prefix", &fp, e))?;
+        Ok(Transport {
+            config,
+            prefix: prefix.to_string(),
+        })
+    }
+
+    /// The service-name prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The shared-memory file prefix (what to count in /dev/shm).
+    pub fn file_prefix(&self) -> String {
+        file_prefix(&self.prefix)
+    }
+
+    /// A node for one thread of a part; ports are created from it on that thread.
+    pub fn node(&self, name: &str) -> Result<EdgeNode, TransportError> {
+        let node_name = NodeName::new(name).map_err(|e| setup("node name", name, e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&self.config)
+            // The part installs its own SIGINT/SIGTERM handling and stops in order.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| setup("node", name, e))?;
+        Ok(EdgeNode { node })
+    }
+
+    /// Removes what dead processes of this prefix left behind; returns how many nodes were cleaned.
+    pub fn cleanup_dead(&self) -> usize {
+        let mut cleaned = 0;
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Dead(view) = state
+                && view.try_remove_stale_resources().is_ok()
+            {
+                cleaned += 1;
+            }
+            CallbackProgression::Continue
+        });
+        cleaned
+    }
+
+    /// When no node of this prefix is alive any more, removes the small global management
+    /// segment iceoryx2 keeps per prefix, so a finished system leaves nothing in /dev/shm.
+    /// Returns the number of files removed.
+    pub fn remove_idle_leftovers(&self) -> usize {
+        self.cleanup_dead();
+        if !self.alive_nodes().is_empty() {
+            return 0;
+        }
+        let prefix = self.file_prefix();
+        let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+        dir.flatten()
+            .filter(|e| {
+                let n = e.file_name();
+                let n = n.to_string_lossy();
+                n.starts_with(&prefix) && n.ends_with(".global_mgmt")
+            })
+            .filter(|e| std::fs::remove_file(e.path()).is_ok())
+            .count()
+    }
+
+    /// The pids of live nodes of this prefix with their names (for the launcher and admin tool).
+    pub fn alive_nodes(&self) -> Vec<(u32, String)> {
+        let mut out = Vec::new();
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Alive(view) = state
+                && let Some(d) = view.details().as_ref()
+            {
+                out.push((d.process_id().value() as u32, d.name().as_str().to_string()));
+            }
+            CallbackProgression::Continue
+        });
+        out
+    }
+}
+
+/// One iceoryx2 node.
+pub struct EdgeNode {
+    node: Node<ipc::Service>,
+}
+
+impl EdgeNode {
+    fn service(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [f64], EdgeHeader>, TransportError> {
+        let sn = ServiceName::new(name).map_err(|e| setup("service name", name, e))?;
+        self.node
+            .service_builder(&sn)
+            .publish_subscribe::<[f64]>()
+            .user_header::<EdgeHeader>()
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(1)
+            .history_size(1)
+            .subscriber_max_borrowed_samples(2)
+            .max_publishers(2)
+            .max_subscribers(32)
+            .open_or_create()
+            .map_err(|e| setup("service", name, e))
+    }
+
+    /// A publisher for an edge of `width` elements.
+    pub fn publisher(&self, name: &str, width: usize) -> Result<EdgePublisher, TransportError> {
+        let service = self.service(name)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(width.max(1))
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| setup("publisher", name, e))?;
+        let _ = publisher.update_connections();
+        Ok(EdgePublisher {
+            publisher,
+            name: name.to_string(),
+            seq: 0,
+        })
+    }
+
+    /// A subscriber for an edge.
+    pub fn subscriber(&self, name: &str) -> Result<EdgeSubscriber, TransportError> {
+        let service = self.service(name)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|e| setup("subscriber", name, e))?;
+        let _ = subscriber.update_connections();
+        Ok(EdgeSubscriber {
+            subscriber,
+            name: name.to_string(),
+            latest: None,
+        })
+    }
+}
+
+/// Sends one output edge.
+pub struct EdgePublisher {
+    publisher: Publisher<ipc::Service, [f64], EdgeHeader>,
+    name: String,
+    seq: u64,
+}
+
+impl EdgePublisher {
+    /// Loans a sample, copies `values` into it and sends it.
+    #[inline]
+    pub fn send(&mut self, values: &[f64], stamp_ns: u64) -> Result<(), TransportError> {
+        let err = |e: &dyn Debug| TransportError::Send {
+            service: self.name.clone(),
+            detail: format!("{e:?}"),
+        };
+        let mut sample = self.publisher.loan_slice_uninit(values.len()).map_err(|e| err(&e))?;
+        self.seq += 1;
+        *sample.user_header_mut() = EdgeHeader { seq: self.seq, stamp_ns };
+        let sample = sample.write_from_slice(values);
+        sample.send().map_err(|e| err(&e))?;
+        Ok(())
+    }
+
+    /// Connects to subscribers that appeared since the last call.
+    pub fn refresh(&self) {
+        let _ = self.publisher.update_connections();
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// Receives one remote output edge and keeps its latest sample in shared memory (zero-copy: the
+/// consumer reads the values where the producer wrote them).
+pub struct EdgeSubscriber {
+    subscriber: Subscriber<ipc::Service, [f64], EdgeHeader>,
+    name: String,
+    latest: Option<Sample<ipc::Service, [f64], EdgeHeader>>,
+}
+
+impl EdgeSubscriber {
+    /// Takes every sample that arrived and keeps the newest. Returns true when one arrived.
+    #[inline]
+    pub fn poll(&mut self) -> Result<bool, TransportError> {
+        let mut got = false;
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(s)) => {
+                    // Release the older sample before keeping the new one.
+                    self.latest = None;
+                    self.latest = Some(s);
+                    got = true;
+                }
+                Ok(None) => return Ok(got),
+                Err(e) => {
+                    return Err(TransportError::Receive {
+                        service: self.name.clone(),
+                        detail: format!("{e:?}"),
+                    });
+                }
+            }
+        }
+    }
+
+    /// The newest values, if any sample arrived yet.
+    #[inline]
+    pub fn values(&self) -> Option<&[f64]> {
+        self.latest.as_ref().map(|s| s.payload())
+    }
+
+    /// Header of the newest sample.
+    #[inline]
+    pub fn header(&self) -> Option<EdgeHeader> {
+        self.latest.as_ref().map(|s| *s.user_header())
+    }
+
+    /// Connects to publishers that appeared since the last call.
+    pub fn refresh(&self) {
+        let _ = self.subscriber.update_connections();
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}

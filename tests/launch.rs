@@ -1,0 +1,256 @@
+//! The framework core as a user sees it: `mca launch` of a three-part system, rates, values
+//! crossing parts, stale inputs when a part dies, restarts, ordered stop and clean shared memory.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::util::{mca, root};
+
+/// A launcher run whose output lines are collected while it runs.
+struct Launch {
+    child: Child,
+    lines: Arc<Mutex<Vec<String>>>,
+}
+
+impl Launch {
+    fn start(config: &str, prefix: &str, extra: &[&str]) -> Launch {
+        let mut child = mca()
+            .arg("launch")
+            .arg(config)
+            .args(["--prefix", prefix])
+            .args(extra)
+            .env("MCA_LOG", "info")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("mca launch starts");
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        for stream in [child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>), child.stderr.take().map(|s| Box::new(s) as _)].into_iter().flatten() {
+            let lines = lines.clone();
+            std::thread::spawn(move || {
+                for l in BufReader::new(stream).lines().map_while(Result::ok) {
+                    lines.lock().unwrap().push(l);
+                }
+            });
+        }
+        Launch { child, lines }
+    }
+
+    fn text(&self) -> String {
+        self.lines.lock().unwrap().join("\n")
+    }
+
+    /// Waits (bounded) until a line containing `needle` appeared.
+    fn wait_for(&self, needle: &str, timeout: Duration) -> Option<String> {
+        let until = Instant::now() + timeout;
+        while Instant::now() < until {
+            if let Some(l) = self.lines.lock().unwrap().iter().find(|l| l.contains(needle)) {
+                return Some(l.clone());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    fn pid_of(&self, part: &str) -> i32 {
+        let line = self.wait_for(&format!("started part {part} (pid "), Duration::from_secs(30)).expect("part started");
+        line.rsplit("(pid ").next().and_then(|s| s.trim_end_matches(')').parse().ok()).expect("pid in line")
+    }
+
+    /// Waits for the launcher to exit (bounded), returning its exit code and full output.
+    fn finish(mut self, timeout: Duration) -> (Option<i32>, String) {
+        let until = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                std::thread::sleep(Duration::from_millis(100));
+                return (status.code(), self.text());
+            }
+            if Instant::now() > until {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!("launcher did not finish in time:\n{}", self.text());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+fn kill(pid: i32, sig: i32) {
+    // SAFETY: kill(2) on a pid the test started (through the launcher).
+    unsafe {
+        libc::kill(pid, sig);
+    }
+}
+
+/// Shared-memory files of a prefix (iceoryx2 names them after our file prefix).
+fn shm_files(prefix: &str) -> Vec<String> {
+    let want = format!("mca_{}_", prefix.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_"));
+    std::fs::read_dir("/dev/shm")
+        .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).filter(|n| n.starts_with(&want)).collect())
+        .unwrap_or_default()
+}
+
+fn prefix(name: &str) -> String {
+    format!("t-{name}-{}", std::process::id())
+}
+
+/// The cycles a part's thread reported at its end: "thread main: N cycles at R Hz".
+fn cycles_of(out: &str, part: &str) -> u64 {
+    out.lines()
+        .filter(|l| l.starts_with(&format!("[{part}]")) && l.contains("thread main:"))
+        .filter_map(|l| l.split("thread main: ").nth(1)?.split(' ').next()?.parse().ok())
+        .next_back()
+        .unwrap_or(0)
+}
+
+fn demo_with(tmp: &std::path::Path, edit: impl Fn(String) -> String) -> String {
+    let text = std::fs::read_to_string(root().join("config/demo.toml")).expect("demo config");
+    let p = tmp.join("demo.toml");
+    std::fs::write(&p, edit(text)).expect("write config");
+    p.display().to_string()
+}
+
+fn tempdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("mca-test-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+#[test]
+fn three_parts_run_at_their_own_rates_and_exchange_values() {
+    let p = prefix("rates");
+    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &["--duration", "4"]);
+    let (code, out) = run.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{out}");
+    // 4 s at 1 kHz, 100 Hz and 10 Hz; generous bounds for a loaded 2-core machine.
+    let (plant, ctrl, sup) = (cycles_of(&out, "plant"), cycles_of(&out, "controller"), cycles_of(&out, "supervisor"));
+    assert!((2000..=4200).contains(&plant), "plant ran {plant} cycles\n{out}");
+    assert!((200..=420).contains(&ctrl), "controller ran {ctrl} cycles\n{out}");
+    assert!((20..=42).contains(&sup), "supervisor ran {sup} cycles\n{out}");
+    // The supervisor saw the plant's position (crossing two part boundaries) and it followed.
+    let reports: Vec<&str> = out.lines().filter(|l| l.starts_with("[supervisor]") && l.contains("position=")).collect();
+    assert!(reports.len() >= 2, "{out}");
+    assert!(!out.contains("stale"), "no input should be stale in a healthy run:\n{out}");
+    let last_error: f64 = reports
+        .iter()
+        .filter_map(|l| l.split("error=").nth(1)?.trim_end_matches(" m").trim().parse().ok())
+        .map(f64::abs)
+        .fold(f64::INFINITY, f64::min);
+    assert!(last_error < 0.1, "the plant never got near its setpoint:\n{out}");
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+#[test]
+fn killed_part_makes_consumer_inputs_stale_while_others_run() {
+    let p = prefix("stale");
+    let tmp = tempdir("stale");
+    let cfg = demo_with(&tmp, |t| t.replace("restart = \"on-failure\"", "restart = \"never\""));
+    let run = Launch::start(&cfg, &p, &["--duration", "5"]);
+    let plant = run.pid_of("plant");
+    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    kill(plant, libc::SIGKILL);
+    let stale = run.wait_for("position input is stale", Duration::from_secs(10));
+    assert!(stale.is_some(), "supervisor did not report stale input:\n{}", run.text());
+    let (code, out) = run.finish(Duration::from_secs(60));
+    // A part failed: the launcher says so in its exit status.
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("part plant ended (signal 9)"), "{out}");
+    // The others kept cycling to the end.
+    assert!(cycles_of(&out, "controller") >= 250, "{out}");
+    assert!(cycles_of(&out, "supervisor") >= 25, "{out}");
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+    let _ = std::fs::remove_dir_all(tmp);
+}
+
+#[test]
+fn on_failure_restarts_a_killed_part_and_values_resume() {
+    let p = prefix("restart");
+    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &["--duration", "6"]);
+    let plant = run.pid_of("plant");
+    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    kill(plant, libc::SIGKILL);
+    assert!(run.wait_for("restarting plant", Duration::from_secs(10)).is_some(), "{}", run.text());
+    let (code, out) = run.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(1), "a part failed, so the run reports failure:\n{out}");
+    let starts = out.lines().filter(|l| l.contains("started part plant")).count();
+    assert_eq!(starts, 2, "{out}");
+    // After the restart the supervisor sees fresh positions again.
+    let restart_at = out.find("restarting plant").unwrap_or(0);
+    assert!(out[restart_at..].lines().any(|l| l.starts_with("[supervisor]") && l.contains("position=")), "{out}");
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+#[test]
+fn sigterm_stops_parts_in_order() {
+    let p = prefix("sigterm");
+    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &[]);
+    assert!(run.wait_for("started part supervisor", Duration::from_secs(30)).is_some(), "{}", run.text());
+    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    kill(run.child.id() as i32, libc::SIGTERM);
+    let (code, out) = run.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{out}");
+    let pos = |s: &str| out.find(s).unwrap_or_else(|| panic!("missing '{s}' in\n{out}"));
+    assert!(pos("part supervisor stopped") < pos("part controller stopped"));
+    assert!(pos("part controller stopped") < pos("part plant stopped"));
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+#[test]
+fn launch_without_config_runs_the_embedded_default_from_any_directory() {
+    let p = prefix("embedded");
+    let out = mca()
+        .args(["launch", "--duration", "2", "--prefix", &p])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("system 'demo'"), "{text}");
+    assert!(text.contains("started part plant"), "{text}");
+}
+
+#[test]
+fn bad_configs_name_file_and_line() {
+    let tmp = tempdir("bad");
+    let cases = [
+        ("unknown-type.toml", "[system]\nname = \"x\"\n[parts.a.threads.t]\ncycle = \"1ms\"\n[modules.m]\ntype = \"demo.plnt\"\npart = \"a\"\n", ":6:", "unknown module type 'demo.plnt' (did you mean demo.plant?)"),
+        ("no-cycle.toml", "[system]\nname = \"x\"\n[parts.a.threads.t]\npriority = 3\n", ":3:", "has no cycle time"),
+        ("unknown-field.toml", "[system]\nname = \"x\"\ncolour = 1\n", ":3:", "unknown field `colour`"),
+        ("missing-include.toml", "include = [\"nope.toml\"]\n", ":1:", "cannot read file"),
+    ];
+    for (file, text, line, msg) in cases {
+        let path = tmp.join(file);
+        std::fs::write(&path, text).expect("write");
+        let out = mca().arg("check").arg(&path).output().expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{file}: {err}");
+        assert!(err.contains(&format!("{file}{line}")), "{file}: {err}");
+        assert!(err.contains(msg), "{file}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(tmp);
+}
+
+#[test]
+fn graph_formats_show_every_module_and_edge() {
+    let cfg = root().join("config/demo.toml");
+    for format in ["text", "dot", "json", "mermaid"] {
+        let out = mca().arg("graph").arg(&cfg).args(["--format", format]).output().expect("runs");
+        assert!(out.status.success());
+        let s = String::from_utf8_lossy(&out.stdout);
+        for m in ["slide", "pid", "setpoints"] {
+            assert!(s.contains(m), "{format} lacks {m}:\n{s}");
+        }
+        match format {
+            "dot" => assert!(s.contains("subgraph cluster_part_plant") && s.contains("cluster_group_controller_axis") && s.matches(" -> ").count() == 4, "{s}"),
+            "mermaid" => assert!(s.contains("subgraph part_plant") && s.matches("==>").count() == 4, "{s}"),
+            "json" => {
+                let v: serde_json::Value = serde_json::from_str(&s).expect("json");
+                assert_eq!(v["edges"].as_array().map(Vec::len), Some(4));
+                assert_eq!(v["modules"][1]["path"], "axis/pid");
+            }
+            _ => assert!(s.contains("slide.sensor_out -> pid.sensor_in [position, velocity] (between parts)"), "{s}"),
+        }
+    }
+}
