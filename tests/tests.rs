@@ -1,6 +1,17 @@
 //! Multi-process system tests: each starts real `mca` processes and checks what they print,
 //! publish and leave behind. One module per capability; shared helpers in `util`.
 
+// The admin tool against a running system, and its terminal UI.
+mod admin;
 // The framework core: launch, rates, stale inputs, restarts, config errors, graphs.
 mod launch;
 mod util;
+mod mission;
+// Proactive execution: replay a PDFI file, plot the run, simulate the serving scenario.
+mod proactive;
+// Handwriting and gestures: eval on the $1 logs, record, classify, bad files.
+mod strokes;
+// The tactile language: DFA files checked and run through `mca language`.
+mod language;
+// Tactile sensing: contacts of an image, simulated gestures, record and replay.
+mod tactile;

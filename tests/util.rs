@@ -2,8 +2,11 @@
 
 #![allow(dead_code)]
 
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 /// The `mca` binary built for these tests.
 pub fn mca() -> Command {
@@ -19,4 +22,117 @@ pub fn root() -> PathBuf {
 pub fn shared_data(rel: &str) -> Option<PathBuf> {
     let p = root().join("..").join("shared").join("data").join(rel);
     p.exists().then_some(p)
+}
+
+/// A launcher run whose output lines are collected while it runs.
+pub struct Launch {
+    pub child: Child,
+    lines: Arc<Mutex<Vec<String>>>,
+}
+
+impl Launch {
+    pub fn start(config: &str, prefix: &str, extra: &[&str]) -> Launch {
+        let mut child = mca()
+            .arg("launch")
+            .arg(config)
+            .args(["--prefix", prefix])
+            .args(extra)
+            .env("MCA_LOG", "info")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("mca launch starts");
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        for stream in [child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>), child.stderr.take().map(|s| Box::new(s) as _)].into_iter().flatten() {
+            let lines = lines.clone();
+            std::thread::spawn(move || {
+                for l in BufReader::new(stream).lines().map_while(Result::ok) {
+                    lines.lock().unwrap().push(l);
+                }
+            });
+        }
+        Launch { child, lines }
+    }
+
+    pub fn text(&self) -> String {
+        self.lines.lock().unwrap().join("\n")
+    }
+
+    /// Waits (bounded) until a line containing `needle` appeared.
+    pub fn wait_for(&self, needle: &str, timeout: Duration) -> Option<String> {
+        let until = Instant::now() + timeout;
+        while Instant::now() < until {
+            if let Some(l) = self.lines.lock().unwrap().iter().find(|l| l.contains(needle)) {
+                return Some(l.clone());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    pub fn pid_of(&self, part: &str) -> i32 {
+        let line = self.wait_for(&format!("started part {part} (pid "), Duration::from_secs(30)).expect("part started");
+        line.rsplit("(pid ").next().and_then(|s| s.trim_end_matches(')').parse().ok()).expect("pid in line")
+    }
+
+    /// Waits for the launcher to exit (bounded), returning its exit code and full output.
+    pub fn finish(mut self, timeout: Duration) -> (Option<i32>, String) {
+        let until = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                std::thread::sleep(Duration::from_millis(100));
+                return (status.code(), self.text());
+            }
+            if Instant::now() > until {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!("launcher did not finish in time:\n{}", self.text());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+pub fn kill(pid: i32, sig: i32) {
+    // SAFETY: kill(2) on a pid the test started (through the launcher).
+    unsafe {
+        libc::kill(pid, sig);
+    }
+}
+
+/// Shared-memory files of a prefix (iceoryx2 names them after our file prefix).
+pub fn shm_files(prefix: &str) -> Vec<String> {
+    let want = format!("mca_{}_", prefix.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_"));
+    std::fs::read_dir("/dev/shm")
+        .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).filter(|n| n.starts_with(&want)).collect())
+        .unwrap_or_default()
+}
+
+pub fn prefix(name: &str) -> String {
+    format!("t-{name}-{}", std::process::id())
+}
+
+pub fn tempdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("mca-test-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+
+impl Drop for Launch {
+    /// A test that ends early (or fails) stops its system in order instead of leaving it running.
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            kill(self.child.id() as i32, libc::SIGTERM);
+            let until = Instant::now() + Duration::from_secs(10);
+            while Instant::now() < until {
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
 }

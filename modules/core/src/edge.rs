@@ -135,6 +135,12 @@ pub struct Interface {
     pub control_out: EdgeSpec,
     pub sensor_in: EdgeSpec,
     pub sensor_out: EdgeSpec,
+    /// Blackboard ports this module writes.
+    #[serde(default)]
+    pub writes: Vec<crate::BlackboardPort>,
+    /// Blackboard ports this module reads (the size is the writer's).
+    #[serde(default)]
+    pub reads: Vec<crate::BlackboardPort>,
 }
 
 impl Interface {
@@ -156,6 +162,17 @@ impl Interface {
     }
     pub fn sensor_out(mut self, e: EdgeSpec) -> Interface {
         self.sensor_out = e;
+        self
+    }
+
+    /// Declares a blackboard the module writes, `size` bytes.
+    pub fn writes(mut self, port: &str, size: usize) -> Interface {
+        self.writes.push(crate::BlackboardPort { port: port.to_string(), size });
+        self
+    }
+    /// Declares a blackboard the module reads.
+    pub fn reads(mut self, port: &str) -> Interface {
+        self.reads.push(crate::BlackboardPort { port: port.to_string(), size: 0 });
         self
     }
 
@@ -218,19 +235,30 @@ impl<'a> EdgeIn<'a> {
 
 /// Write access to an output edge for one cycle. The values written persist across cycles
 /// until overwritten, so a module only writes what changed.
+///
+/// Like MCA2's changed flags, the edge remembers whether the module wrote it this cycle:
+/// input-triggered threads send only written edges (plus a heartbeat), so two modules that
+/// answer each other do not keep each other busy with unchanged values.
 pub struct EdgeOut<'a> {
     values: &'a mut [f64],
+    written: bool,
 }
 
 impl<'a> EdgeOut<'a> {
     pub fn new(values: &'a mut [f64]) -> EdgeOut<'a> {
-        EdgeOut { values }
+        EdgeOut { values, written: false }
+    }
+
+    /// True when anything was written through this handle.
+    pub fn written(&self) -> bool {
+        self.written
     }
 
     /// Sets element `i`; an index past the edge is ignored (a module bug, caught in debug builds).
     #[inline]
     pub fn set(&mut self, i: usize, v: f64) {
         debug_assert!(i < self.values.len(), "element {i} past edge width");
+        self.written = true;
         if let Some(slot) = self.values.get_mut(i) {
             *slot = v;
         }
@@ -245,11 +273,13 @@ impl<'a> EdgeOut<'a> {
     /// All values, writable in place.
     #[inline]
     pub fn values_mut(&mut self) -> &mut [f64] {
+        self.written = true;
         self.values
     }
 
     /// Copies `src` into the start of the edge (as many elements as fit).
     pub fn copy_from(&mut self, src: &[f64]) {
+        self.written = true;
         let n = src.len().min(self.values.len());
         self.values[..n].copy_from_slice(&src[..n]);
     }

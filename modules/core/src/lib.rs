@@ -10,6 +10,10 @@
 //! [`Module::control`] (upper modules first). Edges are resolved to element indices once, at
 //! wiring time, so module code indexes slices and never looks anything up by string in a cycle.
 //!
+//! Bulk data (tactile frames, skill objects) goes through blackboards: a module declares
+//! blackboard ports in its interface and receives [`BlackboardWriter`] / [`BlackboardReader`]
+//! handles in [`Module::attach`].
+//!
 //! Module *types* are registered in a [`Registry`] with a [`ModuleDescriptor`]: a name, a doc
 //! line, the parameters with defaults and ranges ([`ParamSpec`]), and a constructor. Config files
 //! then create any number of instances of a type and wire them; nothing is recompiled to rewire.
@@ -43,11 +47,14 @@
 //! assert_eq!(module.interface().control_out.width(), 1);
 //! ```
 
+mod blackboard;
 mod edge;
 mod module;
 mod param;
 mod registry;
 
+pub use blackboard::{BlackboardAccess, BlackboardPort, BlackboardReader, BlackboardView, BlackboardWriter, write_pod};
+pub use bytemuck;
 pub use edge::{EdgeIn, EdgeKind, EdgeOut, EdgeSpec, ElementSpec, Interface};
 pub use module::{ControlIo, Cycle, Module, ModuleError, SenseIo};
 pub use param::{ParamError, ParamKind, ParamSet, ParamSpec, ParamValue};

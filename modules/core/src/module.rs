@@ -2,6 +2,7 @@
 
 use std::time::Duration;
 
+use crate::BlackboardAccess;
 use crate::edge::{EdgeIn, EdgeOut, Interface};
 use crate::param::{ParamSet, ParamValue};
 
@@ -76,6 +77,19 @@ pub trait Module: Send {
     /// An error here stops the part before any cycle ran.
     fn init(&mut self) -> Result<(), ModuleError> {
         Ok(())
+    }
+
+    /// Runs once on the module's own thread before the first cycle, after `init`, for modules
+    /// that declared blackboard ports: take the writer and reader handles here and keep them.
+    fn attach(&mut self, _blackboards: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
+        Ok(())
+    }
+
+    /// Answers a text request from outside (the admin tool's `mca admin request`, a dialog
+    /// utterance from `mca say`). Runs between cycles on the module's thread. Modules without a
+    /// text interface keep the default, which refuses.
+    fn request(&mut self, _text: &str) -> Result<String, ModuleError> {
+        Err(ModuleError::failed("this module takes no requests"))
     }
 
     /// Computes the sensor output from the sensor input. Runs every cycle, lower modules first.

@@ -72,7 +72,7 @@ pub fn ping_descriptor() -> ModuleDescriptor {
         doc: "sends a sequence number, times its return (benchmark driver)",
         params: vec![
             width_spec(),
-            ParamSpec::i64("rounds", 10_000, "round trips to measure, then stop sending").range(1.0, 1e9),
+            ParamSpec::i64("rounds", 0, "round trips to measure, then stop sending (0: no limit)").range(0.0, 1e12),
         ],
         build: |p| {
             Ok(Box::new(Ping { width: width(p)?, rounds: p.i64("rounds")? as u64, seq: 0, sent: None }))
@@ -102,7 +102,7 @@ impl Module for Ping {
         if self.sent.is_some_and(|t| t.elapsed().as_millis() > 50) {
             self.sent = None;
         }
-        if self.sent.is_none() && self.seq < self.rounds {
+        if self.sent.is_none() && (self.rounds == 0 || self.seq < self.rounds) {
             self.seq += 1;
             let out = io.control_out.values_mut();
             out[0] = self.seq as f64;

@@ -302,6 +302,7 @@ impl Interpreter {
 
     fn stop(&mut self, params: SymbolParams, now: f64, out: &mut Vec<Event>) {
         self.timer = None;
+        let from = self.state;
         let stop_sym = self.dfa.symbol_by_id(crate::symbol::STOP);
         let own = stop_sym.and_then(|si| self.dfa.next(self.state, si).map(|to| (si, to)));
         let route = own.or_else(|| {
@@ -315,6 +316,10 @@ impl Interpreter {
         let before = out.len();
         if let Some((si, to)) = route {
             self.take(si, params, to, now, out);
+            // Report where the stop came from, not the START it was routed through.
+            if let Some(Event::Transition { from: f, .. }) = out.get_mut(before) {
+                *f = from;
+            }
         }
         // A DFA may route stop to a time-dependent state or one that sends something else;
         // the robot stops now regardless, and the word starts over.

@@ -10,7 +10,8 @@
 //!   The abstract, indirect and button modes all live here.
 //! * [`DirectMapper`] is the direct mode: per-finger [`ContactSample`]s in, TCP, elbow and head
 //!   [`DirectSetpoint`]s out, at the sensor rate.
-//! * [`modules`] wraps both as the module types `language.dfa` and `language.direct`.
+//! * [`modules`] wraps both as the module types `language.dfa` and `language.direct`;
+//!   [`word`] reads and runs the words typed to `mca language run`.
 //!
 //! ```
 //! use mca_language::{Dfa, Event, Input, Interpreter, Scales, Symbol};

@@ -51,8 +51,9 @@ use crate::interpreter::{Event, Input, Interpreter, Mode, Scales};
 use crate::stroke::{Stroke, StrokePoint, StrokeSummary};
 use crate::symbol::{Symbol, SymbolId, SymbolKey, SymbolParams};
 
-/// The project's DFA, relative to the working directory of the part.
-pub const DEFAULT_DFA: &str = "config/language/tactile.dfa";
+/// The project's DFA, compiled in as the default so a part runs from any directory; a `file`
+/// parameter replaces it without recompiling.
+pub const PROJECT_DFA: &str = include_str!("../../../config/language/tactile.dfa");
 
 /// Registers `language.dfa` and `language.direct`.
 pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
@@ -62,8 +63,8 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
         params: vec![
             ParamSpec::str(
                 "file",
-                DEFAULT_DFA,
-                "the DFA file; setting it re-reads it, keeping the old one if invalid",
+                "",
+                "the DFA file (empty = the built-in config/language/tactile.dfa); setting it re-reads it, keeping the old one if invalid",
             ),
             ParamSpec::i64("reload", 0, "change to re-read the DFA file"),
             ParamSpec::f64(
@@ -192,12 +193,20 @@ fn scales(p: &ParamSet) -> Result<Scales, mca_core::ParamError> {
 }
 
 fn load(path: &str) -> Result<Dfa, DfaError> {
-    let loaded = Dfa::load(&PathBuf::from(path))?;
+    let (loaded, origin) = if path.is_empty() {
+        let origin = "config/language/tactile.dfa (built in)";
+        (Dfa::parse(PROJECT_DFA, origin)?, origin)
+    } else {
+        (Dfa::load(&PathBuf::from(path))?, path)
+    };
     for w in &loaded.warnings {
-        tracing::info!("{}", w.render(path));
+        tracing::info!("{}", w.render(origin));
     }
     Ok(loaded.dfa)
 }
+
+/// 40 s of samples at 100 Hz, far longer than any symbol.
+const MAX_STROKE_POINTS: usize = 4096;
 
 struct DfaModule {
     path: String,
@@ -290,12 +299,19 @@ impl Module for DfaModule {
                     self.stroke = Stroke::default();
                 }
                 self.stroke.paths = self.stroke.paths.max(n);
-                self.stroke.points.push(StrokePoint {
+                let p = StrokePoint {
                     x: finite(sin.get(dix::X)),
                     y: finite(sin.get(dix::Y)),
                     pressure: finite(sin.get(dix::CPRESS)),
                     t,
-                });
+                };
+                // A contact that never lifts (a stuck sensor) must not grow memory without
+                // bound: past the cap only the end point moves on, which keeps the vector right.
+                if self.stroke.points.len() < MAX_STROKE_POINTS {
+                    self.stroke.points.push(p);
+                } else if let Some(last) = self.stroke.points.last_mut() {
+                    *last = p;
+                }
             } else if self.touching {
                 self.touching = false;
                 if std::mem::take(&mut self.discard) {
@@ -395,7 +411,11 @@ impl Module for DfaModule {
                     }
                     Err(e) => Err(ModuleError::failed(format!(
                         "keeping the DFA from {}: {e}",
-                        self.path
+                        if self.path.is_empty() {
+                            "the built-in file"
+                        } else {
+                            self.path.as_str()
+                        }
                     ))),
                 }
             }

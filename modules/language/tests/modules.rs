@@ -293,3 +293,10 @@ fn the_direct_module_follows_the_mode_and_streams_offsets() {
     h.step();
     assert_eq!(h.get("active"), 0.0);
 }
+
+#[test]
+fn without_a_file_the_built_in_project_dfa_runs() {
+    let mut h = Harness::new("language.dfa", &[]);
+    h.symbol("release");
+    assert_eq!(h.collect(2), [id(CommandKind::Release)]);
+}

@@ -97,21 +97,30 @@ impl DialogManager {
         let words: Vec<&str> = lower
             .split(|c: char| !(c.is_alphanumeric() || c == '.' || c == '-'))
             .map(|w| w.trim_matches('.'))
-            .filter(|w| !w.is_empty() && !matches!(*w, "the" | "a" | "an" | "please" | "me" | "robot"))
+            .filter(|w| {
+                !w.is_empty() && !matches!(*w, "the" | "a" | "an" | "please" | "me" | "robot")
+            })
             .collect();
         let has = |w: &str| words.contains(&w);
-        let number = words.iter().find_map(|w| w.parse::<f64>().ok().filter(|v| v.is_finite()));
+        let number = words
+            .iter()
+            .find_map(|w| w.parse::<f64>().ok().filter(|v| v.is_finite()));
         if words.is_empty() {
             return DialogReply::say(format!("I did not hear anything; {HELP}."));
         }
-        if ["stop", "halt", "abort", "cancel", "freeze"].iter().any(|w| has(w)) {
+        if ["stop", "halt", "abort", "cancel", "freeze"]
+            .iter()
+            .any(|w| has(w))
+        {
             self.pending = None;
             return DialogReply {
                 output: Some(DialogOutput::Command(MmiAction::Stop)),
                 text: "Stopping.".to_string(),
             };
         }
-        let yes = ["yes", "yeah", "yep", "ok", "okay", "sure"].iter().any(|w| has(w));
+        let yes = ["yes", "yeah", "yep", "ok", "okay", "sure"]
+            .iter()
+            .any(|w| has(w));
         let no = ["no", "nope", "don't", "dont"].iter().any(|w| has(w));
         if words.len() <= 2 && (yes || no) {
             let Some(_) = self.pending.take() else {
@@ -131,10 +140,16 @@ impl DialogManager {
         let verb = |list: &[&str]| list.iter().any(|w| has(w));
         if verb(&["get", "fetch", "bring", "pick"]) {
             let Some(o) = object else {
-                return DialogReply::say("What shall I get? I know the cup, plate, pot and bottle.");
+                return DialogReply::say(
+                    "What shall I get? I know the cup, plate, pot and bottle.",
+                );
             };
             let name = format!("fetch_{}", o.name());
-            let force = if has("gently") || has("carefully") { 4.0 } else { 10.0 };
+            let force = if has("gently") || has("carefully") {
+                4.0
+            } else {
+                10.0
+            };
             return self.task(
                 &name,
                 [f64::from(o.id()), force, 0.0],
@@ -219,7 +234,10 @@ impl DialogManager {
         if yes || no {
             return DialogReply::say("Please answer just 'yes' or 'no'.");
         }
-        DialogReply::say(format!("Sorry, I did not understand '{}'; {HELP}.", utterance.trim()))
+        DialogReply::say(format!(
+            "Sorry, I did not understand '{}'; {HELP}.",
+            utterance.trim()
+        ))
     }
 }
 
@@ -245,14 +263,20 @@ mod tests {
         let mut d = dm();
         let r = d.hear("Get the cup, please!");
         let db = TaskDb::builtin().expect("builtin");
-        assert_eq!(task_of(&r), Some((db.find("fetch_cup").expect("task"), [1.0, 10.0, 0.0])));
+        assert_eq!(
+            task_of(&r),
+            Some((db.find("fetch_cup").expect("task"), [1.0, 10.0, 0.0]))
+        );
         assert_eq!(r.text, "OK, I will get the cup.");
     }
 
     #[test]
     fn stop_and_moves_and_turns() {
         let mut d = dm();
-        assert_eq!(d.hear("STOP").output, Some(DialogOutput::Command(MmiAction::Stop)));
+        assert_eq!(
+            d.hear("STOP").output,
+            Some(DialogOutput::Command(MmiAction::Stop))
+        );
         let r = d.hear("move left 10 cm");
         assert_eq!(task_of(&r).map(|t| t.1), Some([0.0, 0.1, 0.0]));
         let r = d.hear("turn the hand down");
@@ -268,10 +292,19 @@ mod tests {
             running: TaskId(1),
             new: TaskId(2),
         });
-        assert!(text.contains("Start right arm") && text.ends_with("(yes/no)"), "{text}");
-        assert_eq!(d.hear("yes").output, Some(DialogOutput::Answer(Answer::Yes)));
+        assert!(
+            text.contains("Start right arm") && text.ends_with("(yes/no)"),
+            "{text}"
+        );
+        assert_eq!(
+            d.hear("yes").output,
+            Some(DialogOutput::Answer(Answer::Yes))
+        );
         assert!(d.pending().is_none());
-        d.ask(Question::Exception { task: TaskId(1), code: None });
+        d.ask(Question::Exception {
+            task: TaskId(1),
+            code: None,
+        });
         assert_eq!(d.hear("no").output, Some(DialogOutput::Answer(Answer::No)));
     }
 
@@ -280,7 +313,10 @@ mod tests {
         let mut d = dm();
         let r = d.hear("sing a song");
         assert!(r.output.is_none());
-        assert!(r.text.starts_with("Sorry, I did not understand 'sing a song'"));
+        assert!(
+            r.text
+                .starts_with("Sorry, I did not understand 'sing a song'")
+        );
     }
 
     proptest! {

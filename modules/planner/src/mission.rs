@@ -136,7 +136,11 @@ pub fn run(m: Mission, db: TaskDb) -> Result<MissionOutcome, UnknownTask> {
             for (_, e) in &s.events[seen..] {
                 if let Event::Report(r) = e {
                     match *r {
-                        Report::Started { instance: i, task: t, .. } if t == task => {
+                        Report::Started {
+                            instance: i,
+                            task: t,
+                            ..
+                        } if t == task => {
                             instance.get_or_insert(i);
                         }
                         Report::Discarded { task: t, .. } if t == task => {
@@ -160,7 +164,11 @@ pub fn run(m: Mission, db: TaskDb) -> Result<MissionOutcome, UnknownTask> {
             }
             outcome.is_some()
         });
-        let outcome = if ended { outcome.unwrap_or("?") } else { "hung" };
+        let outcome = if ended {
+            outcome.unwrap_or("?")
+        } else {
+            "hung"
+        };
         log.push(StepLog {
             task: name.to_string(),
             params,

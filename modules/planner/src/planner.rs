@@ -57,33 +57,59 @@ pub enum Question {
     /// A task runs; stop it for the new command? (yes/no)
     ConfirmStop { running: TaskId, new: TaskId },
     /// A task failed; retry it? (yes/no)
-    Exception { task: TaskId, code: Option<ExceptionCode> },
+    Exception {
+        task: TaskId,
+        code: Option<ExceptionCode>,
+    },
 }
 
 /// What the planner wants done.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Output {
     Submit(TaskRequest),
-    Abort { instance: u32 },
+    Abort {
+        instance: u32,
+    },
     AbortAll,
     Ask(Question),
     /// No user answered an exception: a telepresence operator is to take over (3.3.4).
-    Telepresence { task: TaskId, code: Option<ExceptionCode> },
+    Telepresence {
+        task: TaskId,
+        code: Option<ExceptionCode>,
+    },
 }
 
 /// The planner's state (Fig. 3.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum State {
     /// Nothing runs or is requested, since the given time.
-    Idle { since: f64 },
+    Idle {
+        since: f64,
+    },
     /// A request is out; waiting for `Started` or `Discarded`.
     /// `fallback` is the task that keeps running if the request is discarded.
-    Requested { req: u32, task: TaskId, source: Source, params: [f64; 3], fallback: Option<Current> },
+    Requested {
+        req: u32,
+        task: TaskId,
+        source: Source,
+        params: [f64; 3],
+        fallback: Option<Current>,
+    },
     Running(Current),
     /// A new command waits for the user's yes/no while a task runs.
-    Confirming { current: Current, new: TaskId, params: [f64; 3], asked_at: f64 },
+    Confirming {
+        current: Current,
+        new: TaskId,
+        params: [f64; 3],
+        asked_at: f64,
+    },
     /// An exception was put to the user; waiting for an answer.
-    AskingUser { task: TaskId, params: [f64; 3], code: Option<ExceptionCode>, asked_at: f64 },
+    AskingUser {
+        task: TaskId,
+        params: [f64; 3],
+        code: Option<ExceptionCode>,
+        asked_at: f64,
+    },
     /// A telepresence operator has the robot; the planner waits for an MMI command.
     Telepresence,
 }
@@ -223,9 +249,18 @@ impl TaskPlanner {
     /// A report from the execution supervisor.
     pub fn report(&mut self, r: Report, now: f64) {
         match r {
-            Report::Started { instance, req, task } => {
+            Report::Started {
+                instance,
+                req,
+                task,
+            } => {
                 self.stats.started += 1;
-                if let State::Requested { req: want, source, params, .. } = self.state
+                if let State::Requested {
+                    req: want,
+                    source,
+                    params,
+                    ..
+                } = self.state
                     && want == req
                 {
                     self.state = State::Running(Current {
@@ -238,7 +273,11 @@ impl TaskPlanner {
             }
             Report::Discarded { req, .. } => {
                 self.stats.discarded += 1;
-                if let State::Requested { req: want, fallback, .. } = self.state
+                if let State::Requested {
+                    req: want,
+                    fallback,
+                    ..
+                } = self.state
                     && want == req
                 {
                     self.state = fallback.map_or(State::Idle { since: now }, State::Running);
@@ -262,7 +301,11 @@ impl TaskPlanner {
                 self.stats.timed_out += 1;
                 self.failed(instance, task, None, now);
             }
-            Report::Exception { instance, task, code } => {
+            Report::Exception {
+                instance,
+                task,
+                code,
+            } => {
                 self.stats.exceptions += 1;
                 self.failed(instance, task, Some(code), now);
             }
@@ -291,7 +334,8 @@ impl TaskPlanner {
             }
             return;
         }
-        self.out.push(Output::Ask(Question::Exception { task, code }));
+        self.out
+            .push(Output::Ask(Question::Exception { task, code }));
         self.state = State::AskingUser {
             task,
             params,
@@ -343,7 +387,15 @@ impl TaskPlanner {
                 }
                 _ => self.submit(task, Source::Mmi, params),
             },
-            (None, State::Confirming { current, new, params, asked_at }) => match answer {
+            (
+                None,
+                State::Confirming {
+                    current,
+                    new,
+                    params,
+                    asked_at,
+                },
+            ) => match answer {
                 Some(Answer::Yes) => {
                     self.out.push(Output::Abort {
                         instance: current.instance,
@@ -356,7 +408,15 @@ impl TaskPlanner {
                 }
                 None => {}
             },
-            (None, State::AskingUser { task, params, code, asked_at }) => match answer {
+            (
+                None,
+                State::AskingUser {
+                    task,
+                    params,
+                    code,
+                    asked_at,
+                },
+            ) => match answer {
                 Some(Answer::Yes) => self.submit(task, Source::Mmi, params),
                 Some(Answer::No) => self.state = State::Idle { since: now },
                 None if now - asked_at > self.config.answer_timeout => {

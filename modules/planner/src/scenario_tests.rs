@@ -44,15 +44,27 @@ fn mmi_task_starts_and_aborts_a_running_task_that_shares_a_resource() {
     // startrarm needs the arm: move_tcp is aborted, the hand task keeps running.
     let b = started(&mut sv, req("startrarm", Source::Mmi, 3));
     let reqs = sv.drain_requests();
-    assert_eq!(reqs, vec![(Domain::Arm, ExecRequest::Abort { instance: a })]);
-    let entry = |i| sv.buffer().iter().flatten().find(|e| e.instance == i).map(|e| e.state);
+    assert_eq!(
+        reqs,
+        vec![(Domain::Arm, ExecRequest::Abort { instance: a })]
+    );
+    let entry = |i| {
+        sv.buffer()
+            .iter()
+            .flatten()
+            .find(|e| e.instance == i)
+            .map(|e| e.state)
+    };
     assert_eq!(entry(b), Some(EntryState::Pending), "waits for the arm");
     assert_eq!(entry(h), Some(EntryState::Running));
     sv.on_signal(sig(a, SignalKind::SafeReached));
     let reqs = sv.drain_requests();
     assert!(matches!(reqs[..], [(Domain::Arm, ExecRequest::Start(o))] if o.instance == b));
     let reports = sv.drain_reports();
-    assert!(reports.contains(&Report::Aborted { instance: a, task: id("move_tcp") }));
+    assert!(reports.contains(&Report::Aborted {
+        instance: a,
+        task: id("move_tcp")
+    }));
 }
 
 #[test]
@@ -68,8 +80,14 @@ fn pe_task_starts_beside_an_unbounded_mmi_task_and_displaces_it_on_conflict() {
     let mut sv = Supervisor::new(db());
     let g = started(&mut sv, req("guide_arm_ua", Source::Mmi, 1));
     sv.drain_requests();
-    assert!(sv.submit(req("offer_help", Source::Pe { flag: false }, 2)).is_ok());
-    assert_eq!(sv.drain_requests(), vec![(Domain::Arm, ExecRequest::Abort { instance: g })]);
+    assert!(
+        sv.submit(req("offer_help", Source::Pe { flag: false }, 2))
+            .is_ok()
+    );
+    assert_eq!(
+        sv.drain_requests(),
+        vec![(Domain::Arm, ExecRequest::Abort { instance: g })]
+    );
 }
 
 #[test]
@@ -81,7 +99,10 @@ fn new_pe_task_replaces_a_pe_task_only_with_pe_flag_on() {
         Err(DiscardReason::PeTaskRunning)
     );
     sv.drain_requests();
-    assert!(sv.submit(req("happy", Source::Pe { flag: true }, 3)).is_ok());
+    assert!(
+        sv.submit(req("happy", Source::Pe { flag: true }, 3))
+            .is_ok()
+    );
     let reqs = sv.drain_requests();
     assert!(reqs.contains(&(Domain::Arm, ExecRequest::Abort { instance: old })));
 }
@@ -89,7 +110,10 @@ fn new_pe_task_replaces_a_pe_task_only_with_pe_flag_on() {
 #[test]
 fn pe_task_starts_when_nothing_runs_and_idle_task_only_when_all_is_quiet() {
     let mut sv = Supervisor::new(db());
-    assert!(sv.submit(req("happy", Source::Pe { flag: false }, 1)).is_ok());
+    assert!(
+        sv.submit(req("happy", Source::Pe { flag: false }, 1))
+            .is_ok()
+    );
     assert_eq!(
         sv.submit(req("idle_search", Source::Idle, 2)),
         Err(DiscardReason::Busy)
@@ -100,7 +124,10 @@ fn pe_task_starts_when_nothing_runs_and_idle_task_only_when_all_is_quiet() {
 fn a_full_task_buffer_discards() {
     // Aborted tasks keep their slot until they report their safe state.
     let mut sv = Supervisor::new(db());
-    for (n, t) in ["move_tcp", "release", "move_tcp", "release"].iter().enumerate() {
+    for (n, t) in ["move_tcp", "release", "move_tcp", "release"]
+        .iter()
+        .enumerate()
+    {
         started(&mut sv, req(t, Source::Mmi, n as u32));
     }
     assert!(sv.buffer().iter().all(Option::is_some));
@@ -115,7 +142,10 @@ fn done_is_forwarded_and_frees_the_slot() {
     let mut sv = Supervisor::new(db());
     let a = started(&mut sv, req("move_tcp", Source::Mmi, 1));
     sv.on_signal(sig(a, SignalKind::Done));
-    assert!(sv.drain_reports().contains(&Report::Done { instance: a, task: id("move_tcp") }));
+    assert!(sv.drain_reports().contains(&Report::Done {
+        instance: a,
+        task: id("move_tcp")
+    }));
     assert!(sv.buffer().iter().all(Option::is_none));
 }
 
@@ -129,7 +159,11 @@ fn exception_goes_through_the_safe_state_before_it_is_reported() {
     sv.on_signal(sig(a, SignalKind::SafeReached));
     assert_eq!(
         sv.drain_reports(),
-        vec![Report::Exception { instance: a, task: id("gesture_prismatic2"), code: ExceptionCode::GraspMissed }]
+        vec![Report::Exception {
+            instance: a,
+            task: id("gesture_prismatic2"),
+            code: ExceptionCode::GraspMissed
+        }]
     );
 }
 
@@ -142,9 +176,15 @@ fn watchdog_times_out_a_hanging_task_into_its_safe_state() {
     sv.tick(29.9);
     assert!(sv.drain_requests().is_empty());
     sv.tick(30.1);
-    assert_eq!(sv.drain_requests(), vec![(Domain::Arm, ExecRequest::Timeout { instance: a })]);
+    assert_eq!(
+        sv.drain_requests(),
+        vec![(Domain::Arm, ExecRequest::Timeout { instance: a })]
+    );
     sv.on_signal(sig(a, SignalKind::SafeReached));
-    assert!(sv.drain_reports().contains(&Report::TimedOut { instance: a, task: id("startrarm") }));
+    assert!(sv.drain_reports().contains(&Report::TimedOut {
+        instance: a,
+        task: id("startrarm")
+    }));
 }
 
 #[test]
@@ -163,10 +203,19 @@ fn abort_is_forwarded_and_reported_once_the_safe_state_is_reached() {
     sv.drain_requests();
     sv.drain_reports();
     sv.abort(a);
-    assert_eq!(sv.drain_requests(), vec![(Domain::Arm, ExecRequest::Abort { instance: a })]);
+    assert_eq!(
+        sv.drain_requests(),
+        vec![(Domain::Arm, ExecRequest::Abort { instance: a })]
+    );
     assert!(sv.drain_reports().is_empty());
     sv.on_signal(sig(a, SignalKind::SafeReached));
-    assert_eq!(sv.drain_reports(), vec![Report::Aborted { instance: a, task: id("guide_arm_ua") }]);
+    assert_eq!(
+        sv.drain_reports(),
+        vec![Report::Aborted {
+            instance: a,
+            task: id("guide_arm_ua")
+        }]
+    );
 }
 
 /// Regression for thesis 5.9.4: the previous task's late `done` must not end the current one.
@@ -181,14 +230,24 @@ fn late_done_from_a_previous_instance_is_ignored() {
     sv.on_signal(sig(serve, SignalKind::Done)); // late done of the old instance
     assert!(sv.drain_reports().is_empty());
     assert_eq!(sv.ignored_signals, 1);
-    let live: Vec<_> = sv.buffer().iter().flatten().map(|e| (e.instance, e.state)).collect();
+    let live: Vec<_> = sv
+        .buffer()
+        .iter()
+        .flatten()
+        .map(|e| (e.instance, e.state))
+        .collect();
     assert_eq!(live, vec![(place, EntryState::Running)]);
 }
 
 // ---- Fig. 3.4: task selection, on the whole stack ----
 
 fn system() -> System {
-    System::new(db(), mca_robot::SimRobot::kitchen(), PlannerConfig::default()).expect("system")
+    System::new(
+        db(),
+        mca_robot::SimRobot::kitchen(),
+        PlannerConfig::default(),
+    )
+    .expect("system")
 }
 
 fn running(sys: &System) -> Option<TaskId> {
@@ -225,7 +284,11 @@ fn new_command_while_busy_is_confirmed_yes_stops_no_ignores() {
     sys.say("go home");
     sys.run_for(0.05);
     assert!(matches!(sys.planner.state(), State::Confirming { .. }));
-    assert!(sys.events.iter().any(|(_, e)| matches!(e, crate::system::Event::Said(t) if t.contains("Shall I stop it"))));
+    assert!(
+        sys.events.iter().any(
+            |(_, e)| matches!(e, crate::system::Event::Said(t) if t.contains("Shall I stop it"))
+        )
+    );
     sys.say("no");
     sys.run_for(0.05);
     assert_eq!(running(&sys), Some(id("fetch_bottle")));
@@ -233,13 +296,19 @@ fn new_command_while_busy_is_confirmed_yes_stops_no_ignores() {
     sys.run_for(0.05);
     sys.say("yes");
     assert!(sys.run_until(20.0, |s| running(s) == Some(id("home"))));
-    assert!(sys.reports().any(|r| matches!(r, Report::Aborted { task, .. } if *task == id("fetch_bottle"))));
+    assert!(
+        sys.reports()
+            .any(|r| matches!(r, Report::Aborted { task, .. } if *task == id("fetch_bottle")))
+    );
 }
 
 #[test]
 fn dialog_wins_over_tactile_in_the_same_cycle() {
     let mut sys = system();
-    let tactile = MmiAction::Task { task: id("move_tcp"), params: [0.0, 0.0, 0.05] };
+    let tactile = MmiAction::Task {
+        task: id("move_tcp"),
+        params: [0.0, 0.0, 0.05],
+    };
     sys.command(MmiSource::Tactile, tactile);
     sys.say("go home");
     sys.run_for(0.05);
@@ -256,13 +325,22 @@ fn dialog_wins_over_tactile_in_the_same_cycle() {
 #[test]
 fn stop_while_a_proactive_task_runs_aborts_it() {
     let mut sys = system();
-    sys.planner.proactive(Some(PeSuggestion { task: id("offer_help"), params: [0.0; 3], flag: true }));
+    sys.planner.proactive(Some(PeSuggestion {
+        task: id("offer_help"),
+        params: [0.0; 3],
+        flag: true,
+    }));
     sys.run_for(0.5);
     assert_eq!(running(&sys), Some(id("offer_help")));
     sys.planner.proactive(None);
     sys.say("stop");
-    assert!(sys.run_until(10.0, |s| s.reports().any(|r| matches!(r, Report::Aborted { task, .. } if *task == id("offer_help")))));
-    assert!(!sys.reports().any(|r| matches!(r, Report::Done { task, .. } if *task == id("offer_help"))));
+    assert!(sys.run_until(10.0, |s| s.reports().any(
+        |r| matches!(r, Report::Aborted { task, .. } if *task == id("offer_help"))
+    )));
+    assert!(
+        !sys.reports()
+            .any(|r| matches!(r, Report::Done { task, .. } if *task == id("offer_help")))
+    );
 }
 
 #[test]
@@ -270,17 +348,29 @@ fn exception_is_put_to_the_user_then_to_telepresence() {
     let mut sys = system();
     // Closing the hand on nothing: the grasp misses.
     sys.say("grasp with two fingers");
-    assert!(sys.run_until(10.0, |s| matches!(s.planner.state(), State::AskingUser { .. })));
-    assert!(sys.events.iter().any(|(_, e)| matches!(e, crate::system::Event::Said(t) if t.contains("the grasp missed"))));
+    assert!(sys.run_until(10.0, |s| matches!(
+        s.planner.state(),
+        State::AskingUser { .. }
+    )));
+    assert!(sys.events.iter().any(
+        |(_, e)| matches!(e, crate::system::Event::Said(t) if t.contains("the grasp missed"))
+    ));
     assert!(sys.run_until(25.0, |s| s.planner.state() == State::Telepresence));
-    assert!(sys.events.iter().any(|(_, e)| *e == crate::system::Event::Telepresence));
+    assert!(
+        sys.events
+            .iter()
+            .any(|(_, e)| *e == crate::system::Event::Telepresence)
+    );
 }
 
 #[test]
 fn exception_answered_yes_retries_the_task() {
     let mut sys = system();
     sys.say("grasp with two fingers");
-    assert!(sys.run_until(10.0, |s| matches!(s.planner.state(), State::AskingUser { .. })));
+    assert!(sys.run_until(10.0, |s| matches!(
+        s.planner.state(),
+        State::AskingUser { .. }
+    )));
     sys.planner.answer(Answer::Yes);
     sys.run_for(0.05);
     let starts = sys
@@ -297,15 +387,24 @@ fn rollback_puts_the_object_back_before_the_safe_state() {
     assert!(sys.run_until(30.0, |s| s.robot.world.held().is_some()));
     sys.run_for(0.3);
     sys.say("stop");
-    let aborted = sys.run_until(30.0, |s| s.reports().any(|r| matches!(r, Report::Aborted { .. })));
+    let aborted = sys.run_until(30.0, |s| {
+        s.reports().any(|r| matches!(r, Report::Aborted { .. }))
+    });
     assert!(aborted, "{:#?}", sys.events);
-    let bottle = sys.robot.world.object(mca_robot::ObjectKind::Bottle).map(|o| o.place);
+    let bottle = sys
+        .robot
+        .world
+        .object(mca_robot::ObjectKind::Bottle)
+        .map(|o| o.place);
     assert_eq!(bottle, Some(mca_robot::Place::OnTable));
 }
 
 #[test]
 fn both_missions_complete() {
-    for m in [crate::mission::Mission::Bottle, crate::mission::Mission::Cup] {
+    for m in [
+        crate::mission::Mission::Bottle,
+        crate::mission::Mission::Cup,
+    ] {
         let o = crate::mission::run(m, db()).expect("mission tasks exist");
         assert!(o.completed, "{o:#?}");
         assert_eq!(o.tasks_aborted + o.tasks_failed, 0);

@@ -84,15 +84,36 @@ impl DiscardReason {
 /// What the supervisor tells the task planner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Report {
-    Started { instance: u32, task: TaskId, req: u32 },
-    Discarded { task: TaskId, req: u32, reason: DiscardReason },
-    Done { instance: u32, task: TaskId },
+    Started {
+        instance: u32,
+        task: TaskId,
+        req: u32,
+    },
+    Discarded {
+        task: TaskId,
+        req: u32,
+        reason: DiscardReason,
+    },
+    Done {
+        instance: u32,
+        task: TaskId,
+    },
     /// The task raised an exception and has reached its safe state.
-    Exception { instance: u32, task: TaskId, code: ExceptionCode },
+    Exception {
+        instance: u32,
+        task: TaskId,
+        code: ExceptionCode,
+    },
     /// The watchdog aborted the task and it has reached its safe state.
-    TimedOut { instance: u32, task: TaskId },
+    TimedOut {
+        instance: u32,
+        task: TaskId,
+    },
     /// The task was aborted and has reached its safe state.
-    Aborted { instance: u32, task: TaskId },
+    Aborted {
+        instance: u32,
+        task: TaskId,
+    },
 }
 
 impl Report {
@@ -257,9 +278,7 @@ impl Supervisor {
                 if finite_mmi {
                     return Err(DiscardReason::MmiTaskRunning);
                 }
-                let pe_running = self
-                    .active()
-                    .any(|e| matches!(e.source, Source::Pe { .. }));
+                let pe_running = self.active().any(|e| matches!(e.source, Source::Pe { .. }));
                 if pe_running && !flag {
                     return Err(DiscardReason::PeTaskRunning);
                 }
@@ -299,7 +318,9 @@ impl Supervisor {
             if blocked {
                 continue;
             }
-            let Some(spec) = self.db.get(e.task) else { continue };
+            let Some(spec) = self.db.get(e.task) else {
+                continue;
+            };
             let obj = SkillObject {
                 instance: e.instance,
                 exec: spec.exec,
@@ -327,7 +348,9 @@ impl Supervisor {
     /// The task planner's abort: the task goes to its safe state, then is reported aborted.
     /// A pending task that never started is dropped at once. Unknown instances are ignored.
     pub fn abort(&mut self, instance: u32) {
-        let Some(i) = self.slot_of(instance) else { return };
+        let Some(i) = self.slot_of(instance) else {
+            return;
+        };
         let Some(e) = self.buffer[i] else { return };
         match e.state {
             EntryState::Pending => {
@@ -338,7 +361,8 @@ impl Supervisor {
                 });
             }
             EntryState::Running => {
-                self.requests.push((e.domain, ExecRequest::Abort { instance }));
+                self.requests
+                    .push((e.domain, ExecRequest::Abort { instance }));
                 if let Some(slot) = self.buffer[i].as_mut() {
                     slot.state = EntryState::Aborting(AbortReason::Abort);
                 }
@@ -411,18 +435,19 @@ impl Supervisor {
     pub fn tick(&mut self, now: f64) {
         self.now = now;
         for i in 0..BUFFER_SLOTS {
-            let Some(e) = self.buffer[i].as_mut() else { continue };
+            let Some(e) = self.buffer[i].as_mut() else {
+                continue;
+            };
             if e.state == EntryState::Pending {
                 continue;
             }
             e.exec_time = now - e.started_at;
-            if e.state == EntryState::Running
-                && e.timeout.is_some_and(|t| e.exec_time > t)
-            {
+            if e.state == EntryState::Running && e.timeout.is_some_and(|t| e.exec_time > t) {
                 e.state = EntryState::Aborting(AbortReason::Timeout);
                 let instance = e.instance;
                 let domain = e.domain;
-                self.requests.push((domain, ExecRequest::Timeout { instance }));
+                self.requests
+                    .push((domain, ExecRequest::Timeout { instance }));
             }
         }
         self.start_pending();

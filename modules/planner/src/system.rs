@@ -87,7 +87,7 @@ impl System {
         self.robot.command(&self.setpoints);
         self.robot.step(FAST_DT);
         self.steps += 1;
-        if self.steps % SLOW_EVERY == 0 {
+        if self.steps.is_multiple_of(SLOW_EVERY) {
             self.plan();
         }
     }

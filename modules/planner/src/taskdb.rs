@@ -46,7 +46,9 @@ impl Resources {
 
     /// Table 3.2 style: `x` for a used resource, `-` otherwise.
     pub fn marks(self) -> String {
-        (0..7).map(|i| if self.0 & (1 << i) != 0 { 'x' } else { '-' }).collect()
+        (0..7)
+            .map(|i| if self.0 & (1 << i) != 0 { 'x' } else { '-' })
+            .collect()
     }
 }
 
@@ -105,7 +107,9 @@ pub enum LineError {
     #[error("unknown execution object '{name}'{}", did_you_mean(.near))]
     ExecObject { name: String, near: Vec<String> },
     /// The resource vector is not seven 0/1 characters.
-    #[error("bad resource vector '{0}' (seven characters 0 or 1: force-torque, stereo camera, tactile frames, tactile forces, head, hand, arm)")]
+    #[error(
+        "bad resource vector '{0}' (seven characters 0 or 1: force-torque, stereo camera, tactile frames, tactile forces, head, hand, arm)"
+    )]
     Resources(String),
     /// The timeout is neither -1 nor a positive number of seconds.
     #[error("bad timeout '{0}' (seconds > 0, or -1 for unbounded)")]
@@ -157,7 +161,13 @@ pub struct TaskDb {
     origin: PathBuf,
 }
 
-const HEADER: [&str; 5] = ["name", "exec_object", "resources", "timeout_s", "description"];
+const HEADER: [&str; 5] = [
+    "name",
+    "exec_object",
+    "resources",
+    "timeout_s",
+    "description",
+];
 
 /// The database shipped in `config/tasks.csv`, compiled in so the tools run from anywhere.
 pub const BUILTIN: &str = include_str!("../../../config/tasks.csv");
@@ -233,7 +243,7 @@ impl TaskDb {
                 return Err(err(line_no, LineError::Resources(res.to_string())));
             };
             let timeout = match timeout.parse::<f64>() {
-                Ok(t) if t == -1.0 => None,
+                Ok(-1.0) => None,
                 Ok(t) if t.is_finite() && t > 0.0 => Some(t),
                 _ => return Err(err(line_no, LineError::Timeout(timeout.to_string()))),
             };
@@ -315,7 +325,11 @@ mod tests {
     fn the_builtin_database_loads_and_covers_every_execution_object() {
         let db = TaskDb::builtin().expect("config/tasks.csv parses");
         for e in ExecObject::ALL {
-            assert!(db.iter().any(|(_, t)| t.exec == *e), "{} has no task", e.name());
+            assert!(
+                db.iter().any(|(_, t)| t.exec == *e),
+                "{} has no task",
+                e.name()
+            );
         }
         let start = db.find("startrarm").expect("startrarm");
         let t = db.get(start).expect("row");
@@ -325,39 +339,74 @@ mod tests {
 
     #[test]
     fn errors_name_the_file_and_line() {
-        let e = parse(&format!("# c\n{HEAD}a,IdleExecObject,0100100,-1,x\nb,NoSuch,0000001,5,y\n"))
-            .unwrap_err();
+        let e = parse(&format!(
+            "# c\n{HEAD}a,IdleExecObject,0100100,-1,x\nb,NoSuch,0000001,5,y\n"
+        ))
+        .expect_err("refused");
+        assert_eq!(e.to_string(), "t.csv:4: unknown execution object 'NoSuch'");
+        let e = parse(&format!("{HEAD}a,IdleExecObject,01001,-1,x\n")).expect_err("refused");
+        assert!(
+            e.to_string()
+                .starts_with("t.csv:2: bad resource vector '01001'")
+        );
+        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100,0,x\n")).expect_err("refused");
         assert_eq!(
             e.to_string(),
-            "t.csv:4: unknown execution object 'NoSuch'"
+            "t.csv:2: bad timeout '0' (seconds > 0, or -1 for unbounded)"
         );
-        let e = parse(&format!("{HEAD}a,IdleExecObject,01001,-1,x\n")).unwrap_err();
-        assert!(e.to_string().starts_with("t.csv:2: bad resource vector '01001'"));
-        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100,0,x\n")).unwrap_err();
-        assert_eq!(e.to_string(), "t.csv:2: bad timeout '0' (seconds > 0, or -1 for unbounded)");
-        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100,-2,x\n")).unwrap_err();
-        assert!(matches!(e, TaskDbError::Line { line: 2, error: LineError::Timeout(_), .. }));
-        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100,-1,x\na,IdleExecObject,0100100,-1,x\n"))
-            .unwrap_err();
+        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100,-2,x\n")).expect_err("refused");
+        assert!(matches!(
+            e,
+            TaskDbError::Line {
+                line: 2,
+                error: LineError::Timeout(_),
+                ..
+            }
+        ));
+        let e = parse(&format!(
+            "{HEAD}a,IdleExecObject,0100100,-1,x\na,IdleExecObject,0100100,-1,x\n"
+        ))
+        .expect_err("refused");
         assert!(e.to_string().contains("defined twice (first on line 2)"));
-        let e = parse("name,exec\n").unwrap_err();
-        assert!(matches!(e, TaskDbError::Line { line: 1, error: LineError::Header, .. }));
-        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100\n")).unwrap_err();
-        assert!(matches!(e, TaskDbError::Line { error: LineError::Fields(3), .. }));
+        let e = parse("name,exec\n").expect_err("refused");
+        assert!(matches!(
+            e,
+            TaskDbError::Line {
+                line: 1,
+                error: LineError::Header,
+                ..
+            }
+        ));
+        let e = parse(&format!("{HEAD}a,IdleExecObject,0100100\n")).expect_err("refused");
+        assert!(matches!(
+            e,
+            TaskDbError::Line {
+                error: LineError::Fields(3),
+                ..
+            }
+        ));
     }
 
     #[test]
     fn unknown_task_names_are_refused_with_suggestions() {
         let db = TaskDb::builtin().expect("builtin");
-        let e = db.find("startarm").unwrap_err();
-        assert!(e.to_string().starts_with("unknown task 'startarm' (did you mean startrarm"));
+        let e = db.find("startarm").expect_err("refused");
+        assert!(
+            e.to_string()
+                .starts_with("unknown task 'startarm' (did you mean startrarm")
+        );
     }
 
     #[test]
     fn descriptions_keep_their_commas() {
-        let db = parse(&format!("{HEAD}a,IdleExecObject,0100100,-1,look, then wait\n"))
-            .expect("parses");
-        assert_eq!(db.get(TaskId(0)).map(|t| t.description.as_str()), Some("look, then wait"));
+        let db = parse(&format!(
+            "{HEAD}a,IdleExecObject,0100100,-1,look, then wait\n"
+        ))
+        .expect("parses");
+        assert_eq!(
+            db.get(TaskId(0)).map(|t| t.description.as_str()),
+            Some("look, then wait")
+        );
     }
 
     proptest! {

@@ -16,7 +16,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tables = Tables::default_tables()?;
     let script = Script::serving()?;
     let mut est = IntentionEstimator::new(&tables.intentions, EstimatorParams::default());
-    let series = scenario::simulate(&script, &mut est, &tables.intentions, tables.params.cycle_s, Noise::default(), 1);
+    let series = scenario::simulate(
+        &script,
+        &mut est,
+        &tables.intentions,
+        tables.params.cycle_s,
+        Noise::default(),
+        1,
+    );
     std::fs::write(dir.join("serving.csv"), pdfi::to_csv(&series))?;
     let rows = replay::run(&tables, &series, &[]);
     let run = dir.join("serving-run.csv");
@@ -24,7 +31,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let data = RunData::read(&run)?;
     plot::draw(&data, &dir.join("serving.png"), Figure::All, None, None)?;
     for r in rows.iter().filter(|r| !r.events.is_empty()) {
-        println!("{:6.1} {:?} pe={} phi={:.2}", r.t, r.events, r.pe_flag, r.phi);
+        println!(
+            "{:6.1} {:?} pe={} phi={:.2}",
+            r.t, r.events, r.pe_flag, r.phi
+        );
     }
     Ok(())
 }

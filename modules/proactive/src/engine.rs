@@ -261,12 +261,18 @@ impl ProactiveEngine {
 
     fn filter(&mut self, pdfi: &[f64]) {
         for (r, p) in self.raw.iter_mut().zip(pdfi) {
-            *r = if p.is_finite() { p.clamp(0.0, 1.0) } else { 0.0 };
+            *r = if p.is_finite() {
+                p.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
         }
         self.median.step(&self.raw, &mut self.median_out);
         self.iir.step(&self.median_out, &mut self.filtered);
         // A Butterworth step response overshoots by a few percent; probabilities stay in [0, 1].
-        self.filtered.iter_mut().for_each(|v| *v = v.clamp(0.0, 1.0));
+        self.filtered
+            .iter_mut()
+            .for_each(|v| *v = v.clamp(0.0, 1.0));
     }
 
     /// Case 3: eq. 5.19 for the actions in Γ_A (those some intention of Γ selects), 0 elsewhere.
@@ -354,7 +360,9 @@ impl ProactiveEngine {
                     // replaced, which counts as an abort.
                     self.close(t, prev, false);
                 }
-                let Some(pos) = self.open.iter().position(|i| i.id == id) else { return };
+                let Some(pos) = self.open.iter().position(|i| i.id == id) else {
+                    return;
+                };
                 self.open[pos].state = InstanceState::Running;
                 let a = self.open[pos].ctx.action;
                 self.ig.on_start(a, &self.tables.energization);
@@ -368,8 +376,12 @@ impl ProactiveEngine {
 
     /// Books the outcome of an instance and forgets it.
     fn close(&mut self, t: f64, id: u64, success: bool) {
-        let Some(pos) = self.open.iter().position(|i| i.id == id) else { return };
-        let Some(inst) = self.open.remove(pos) else { return };
+        let Some(pos) = self.open.iter().position(|i| i.id == id) else {
+            return;
+        };
+        let Some(inst) = self.open.remove(pos) else {
+            return;
+        };
         let a = inst.ctx.action;
         if self.executing == Some(id) {
             self.learned.end();

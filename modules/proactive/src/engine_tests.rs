@@ -31,7 +31,10 @@ fn series(parts: &[(f64, Vec<f64>)]) -> PdfiSeries {
     for (dur, p) in parts {
         let end = now + dur;
         while now < end - 1e-9 {
-            rows.push(PdfiRow { t: now, p: p.clone() });
+            rows.push(PdfiRow {
+                t: now,
+                p: p.clone(),
+            });
             n += 1;
             now = f64::from(n) * 0.1;
         }
@@ -44,7 +47,11 @@ fn series(parts: &[(f64, Vec<f64>)]) -> PdfiSeries {
 
 fn events(rows: &[replay::RunRow]) -> Vec<(f64, SupervisorEvent)> {
     rows.iter()
-        .flat_map(|r| r.events.iter().map(move |e| ((r.t * 10.0).round() / 10.0, e.clone())))
+        .flat_map(|r| {
+            r.events
+                .iter()
+                .map(move |e| ((r.t * 10.0).round() / 10.0, e.clone()))
+        })
         .collect()
 }
 
@@ -83,7 +90,10 @@ fn cases_1a_1b_2_3() {
     assert_eq!(e.case(), Case::Proactive);
     // only Γ_A = {serve_water, place_pot} get a tendency
     let t = e.tendencies();
-    assert!(t[0] > 0.0 && t[1] > 0.0 && t[2..].iter().all(|v| *v == 0.0), "{t:?}");
+    assert!(
+        t[0] > 0.0 && t[1] > 0.0 && t[2..].iter().all(|v| *v == 0.0),
+        "{t:?}"
+    );
 }
 
 #[test]
@@ -98,7 +108,11 @@ fn proactive_tendency_by_hand_at_start() {
     let post = e.posterior()[0];
     let h = post / 2.0;
     let expected = 0.05 * (1.0 - h) + 0.125;
-    assert!((e.tendencies()[0] - expected).abs() < 1e-9, "{} vs {expected}", e.tendencies()[0]);
+    assert!(
+        (e.tendencies()[0] - expected).abs() < 1e-9,
+        "{} vs {expected}",
+        e.tendencies()[0]
+    );
     assert!((post - 0.45).abs() < 1e-3);
 }
 
@@ -107,8 +121,17 @@ fn dominant_intention_executes_its_action() {
     let t = tables();
     let rows = replay::run(&t, &series(&[(10.0, pdfi(&[(SHAKE_I, 0.9)]))]), &[]);
     let ev = events(&rows);
-    assert_eq!(ev.first().map(|e| e.1.clone()), Some(SupervisorEvent::Started { action: SHAKE_A, proactive: false }));
-    assert!(ev.iter().any(|e| e.1 == SupervisorEvent::Done { action: SHAKE_A }));
+    assert_eq!(
+        ev.first().map(|e| e.1.clone()),
+        Some(SupervisorEvent::Started {
+            action: SHAKE_A,
+            proactive: false
+        })
+    );
+    assert!(
+        ev.iter()
+            .any(|e| e.1 == SupervisorEvent::Done { action: SHAKE_A })
+    );
     assert!(rows.iter().all(|r| !r.pe_flag));
 }
 
@@ -122,13 +145,21 @@ fn ambiguity_starts_a_proactive_action_that_is_replaced_when_the_pdfi_changes() 
     let rows = replay::run(&t, &s, &[]);
     let ev = events(&rows);
     let first = ev.first().map(|e| e.1.clone());
-    let Some(SupervisorEvent::Started { action, proactive: true }) = first else {
+    let Some(SupervisorEvent::Started {
+        action,
+        proactive: true,
+    }) = first
+    else {
         panic!("expected a proactive start first, got {ev:?}");
     };
     assert!(action == 0 || action == 1);
     if action == 0 {
         // serve_water was the guess; the PDFI now says put_down_pot: replaced while PE was on
-        assert!(ev.iter().any(|e| e.1 == SupervisorEvent::Replaced { old: 0, new: 1 }), "{ev:?}");
+        assert!(
+            ev.iter()
+                .any(|e| e.1 == SupervisorEvent::Replaced { old: 0, new: 1 }),
+            "{ev:?}"
+        );
     }
     assert!(rows.iter().take(20).any(|r| r.pe_flag));
 }
@@ -145,8 +176,19 @@ fn proactive_guess_is_replaced_by_the_other_action() {
     ]);
     let rows = replay::run(&t, &s, &[]);
     let ev = events(&rows);
-    assert_eq!(ev.first().map(|e| e.1.clone()), Some(SupervisorEvent::Started { action: 0, proactive: true }), "{ev:?}");
-    assert!(ev.iter().any(|e| e.1 == SupervisorEvent::Replaced { old: 0, new: 1 }), "{ev:?}");
+    assert_eq!(
+        ev.first().map(|e| e.1.clone()),
+        Some(SupervisorEvent::Started {
+            action: 0,
+            proactive: true
+        }),
+        "{ev:?}"
+    );
+    assert!(
+        ev.iter()
+            .any(|e| e.1 == SupervisorEvent::Replaced { old: 0, new: 1 }),
+        "{ev:?}"
+    );
 }
 
 #[test]
@@ -157,11 +199,34 @@ fn a_clearly_started_task_is_not_preempted() {
     let s = series(&[(1.5, pdfi(&[(SHAKE_I, 0.9)])), (8.0, pdfi(&[(2, 0.9)]))]);
     let rows = replay::run(&t, &s, &[]);
     let ev = events(&rows);
-    assert!(!ev.iter().any(|e| matches!(e.1, SupervisorEvent::Replaced { .. })), "{ev:?}");
-    let done = ev.iter().find(|e| e.1 == SupervisorEvent::Done { action: SHAKE_A }).map(|e| e.0);
-    let start = ev.iter().find(|e| matches!(e.1, SupervisorEvent::Started { action: SHAKE_A, .. })).map(|e| e.0);
-    let (Some(done), Some(start)) = (done, start) else { panic!("{ev:?}") };
-    assert!((done - start - t.durations_s[SHAKE_A]).abs() < 0.15, "{ev:?}");
+    assert!(
+        !ev.iter()
+            .any(|e| matches!(e.1, SupervisorEvent::Replaced { .. })),
+        "{ev:?}"
+    );
+    let done = ev
+        .iter()
+        .find(|e| e.1 == SupervisorEvent::Done { action: SHAKE_A })
+        .map(|e| e.0);
+    let start = ev
+        .iter()
+        .find(|e| {
+            matches!(
+                e.1,
+                SupervisorEvent::Started {
+                    action: SHAKE_A,
+                    ..
+                }
+            )
+        })
+        .map(|e| e.0);
+    let (Some(done), Some(start)) = (done, start) else {
+        panic!("{ev:?}")
+    };
+    assert!(
+        (done - start - t.durations_s[SHAKE_A]).abs() < 0.15,
+        "{ev:?}"
+    );
 }
 
 #[test]
@@ -169,14 +234,21 @@ fn a_finite_mmi_task_is_never_preempted() {
     let t = tables();
     // An explicit serve_water (8 s) at t = 0 while the PDFI is ambiguous (PE_Flag on) and then
     // clearly for other actions: it still runs to its end.
-    let s = series(&[(3.0, pdfi(&[(SHAKE_I, 0.45), (2, 0.45)])), (7.0, pdfi(&[(SHAKE_I, 0.9)]))]);
+    let s = series(&[
+        (3.0, pdfi(&[(SHAKE_I, 0.45), (2, 0.45)])),
+        (7.0, pdfi(&[(SHAKE_I, 0.9)])),
+    ]);
     let rows = replay::run(&t, &s, &[MmiCommand { t: 0.0, action: 0 }]);
     assert!(rows.iter().any(|r| r.pe_flag));
     for r in rows.iter().filter(|r| r.t < 7.95) {
         assert_eq!(r.executing, Some(0), "at {}", r.t);
     }
     let ev = events(&rows);
-    assert!(ev.iter().any(|e| e.1 == SupervisorEvent::Done { action: 0 }), "{ev:?}");
+    assert!(
+        ev.iter()
+            .any(|e| e.1 == SupervisorEvent::Done { action: 0 }),
+        "{ev:?}"
+    );
 }
 
 #[test]
@@ -190,7 +262,10 @@ fn finished_action_is_not_repeated_within_the_block_time() {
     e.step(0.1, &p, &[Signal::Started(id)]);
     t = 1.0;
     s = e.step(t, &p, &[Signal::Done(id)]);
-    assert!(e.accumulated().iter().all(|l| *l <= 1.0), "reservoirs were reset");
+    assert!(
+        e.accumulated().iter().all(|l| *l <= 1.0),
+        "reservoirs were reset"
+    );
     let block = e.tables().params.finished_block_time_s;
     while t < 1.0 + block - 0.15 {
         t += 0.1;
@@ -222,7 +297,11 @@ fn human_aborts_lower_phi_and_successes_raise_it() {
         *t += 0.1;
         e.step(*t, &p, &[Signal::Started(s.instance)]);
         *t += 0.1;
-        let end = if ok { Signal::Done(s.instance) } else { Signal::Aborted(s.instance) };
+        let end = if ok {
+            Signal::Done(s.instance)
+        } else {
+            Signal::Aborted(s.instance)
+        };
         e.step(*t, &p, &[end]);
     };
     let phi0 = e.phi();
@@ -249,7 +328,11 @@ fn signal_for_another_instance_is_ignored() {
     let p = pdfi(&[(SHAKE_I, 0.9)]);
     let s = e.step(0.0, &p, &[]);
     e.step(0.1, &p, &[Signal::Started(s.instance)]);
-    e.step(0.2, &p, &[Signal::Done(s.instance + 7), Signal::Aborted(999)]);
+    e.step(
+        0.2,
+        &p,
+        &[Signal::Done(s.instance + 7), Signal::Aborted(999)],
+    );
     assert_eq!(e.ignored_signals(), 2);
     assert_eq!(e.executing(), Some(s.instance));
     assert!(!e.is_blocked(SHAKE_A, 0.3));

@@ -265,12 +265,36 @@ mod tests {
     fn conditions_of_5_9_2() {
         use RobotContext::*;
         let far = 9.0;
-        assert_eq!(argmax(&settle(&percept(2.5, far, far, Nothing))), 5, "happy");
-        assert_eq!(argmax(&settle(&percept(0.8, far, far, Nothing))), 4, "shake hands");
-        assert_eq!(argmax(&settle(&percept(0.8, 0.1, far, Nothing))), 2, "give object");
-        assert_eq!(argmax(&settle(&percept(0.8, far, far, CupOrPlate))), 3, "take object");
-        assert_eq!(argmax(&settle(&percept(0.8, 0.1, far, Pot))), 0, "pour drink");
-        assert_eq!(argmax(&settle(&percept(0.8, far, 0.1, Pot))), 1, "put down pot");
+        assert_eq!(
+            argmax(&settle(&percept(2.5, far, far, Nothing))),
+            5,
+            "happy"
+        );
+        assert_eq!(
+            argmax(&settle(&percept(0.8, far, far, Nothing))),
+            4,
+            "shake hands"
+        );
+        assert_eq!(
+            argmax(&settle(&percept(0.8, 0.1, far, Nothing))),
+            2,
+            "give object"
+        );
+        assert_eq!(
+            argmax(&settle(&percept(0.8, far, far, CupOrPlate))),
+            3,
+            "take object"
+        );
+        assert_eq!(
+            argmax(&settle(&percept(0.8, 0.1, far, Pot))),
+            0,
+            "pour drink"
+        );
+        assert_eq!(
+            argmax(&settle(&percept(0.8, far, 0.1, Pot))),
+            1,
+            "put down pot"
+        );
         let none = Percept {
             person_distance: None,
             hand_object: [[far; 2]; 2],
@@ -305,13 +329,19 @@ mod tests {
         let mut names = names();
         names.push("dance".into());
         let mut e = IntentionEstimator::new(&names, EstimatorParams::default());
-        let p = e.step(&percept(0.8, 9.0, 9.0, RobotContext::Nothing)).to_vec();
+        let p = e
+            .step(&percept(0.8, 9.0, 9.0, RobotContext::Nothing))
+            .to_vec();
         assert!(p[6] < 0.02 && p[4] > 0.8, "{p:?}");
     }
 
     #[test]
     fn context_codes_round_trip() {
-        for c in [RobotContext::Nothing, RobotContext::CupOrPlate, RobotContext::Pot] {
+        for c in [
+            RobotContext::Nothing,
+            RobotContext::CupOrPlate,
+            RobotContext::Pot,
+        ] {
             assert_eq!(RobotContext::from_code(c.code()), Some(c));
         }
         assert_eq!(RobotContext::from_code(f64::NAN), None);

@@ -50,18 +50,42 @@ pub const PERCEPT_ELEMENTS: [&str; 6] = [
 /// Registers every module type of this crate.
 pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
     let tables_param = || {
-        ParamSpec::str("tables", "", "tables file (TOML); empty = the embedded config/proactive-tables.toml")
-            .startup_only()
+        ParamSpec::str(
+            "tables",
+            "",
+            "tables file (TOML); empty = the embedded config/proactive-tables.toml",
+        )
+        .startup_only()
     };
     r.register(ModuleDescriptor {
         type_name: "proactive.intention",
         doc: "intention estimation (5.9.2): percepts in, PDFI over the intentions out",
         params: vec![
             tables_param(),
-            ParamSpec::f64("near_m", 1.5, "distance at which the person counts as half close (m)").range(0.1, 10.0),
-            ParamSpec::f64("grasp_flat_m", 0.2, "grasp probability is 1 up to this hand-object distance (m)").range(0.0, 2.0),
-            ParamSpec::f64("grasp_sigma_m", 0.1, "width of the grasp probability tail (m)").range(0.001, 2.0),
-            ParamSpec::f64("rate", 0.2, "fraction of the way to the new evidence per cycle").range(0.001, 1.0),
+            ParamSpec::f64(
+                "near_m",
+                1.5,
+                "distance at which the person counts as half close (m)",
+            )
+            .range(0.1, 10.0),
+            ParamSpec::f64(
+                "grasp_flat_m",
+                0.2,
+                "grasp probability is 1 up to this hand-object distance (m)",
+            )
+            .range(0.0, 2.0),
+            ParamSpec::f64(
+                "grasp_sigma_m",
+                0.1,
+                "width of the grasp probability tail (m)",
+            )
+            .range(0.001, 2.0),
+            ParamSpec::f64(
+                "rate",
+                0.2,
+                "fraction of the way to the new evidence per cycle",
+            )
+            .range(0.001, 1.0),
         ],
         build: build_intention,
     })?;
@@ -151,7 +175,11 @@ impl Module for IntentionModule {
         let person = (!i.is_stale(0) && d.is_finite() && d > 0.0).then_some(d);
         let dist = |k: usize| {
             let v = i.get(k);
-            if i.is_stale(k) || !v.is_finite() || v < 0.0 { f64::INFINITY } else { v }
+            if i.is_stale(k) || !v.is_finite() || v < 0.0 {
+                f64::INFINITY
+            } else {
+                v
+            }
         };
         let percept = Percept {
             person_distance: person,
@@ -167,7 +195,12 @@ impl Module for IntentionModule {
         Ok(())
     }
 
-    fn param_changed(&mut self, _n: &str, _v: &mca_core::ParamValue, p: &ParamSet) -> Result<(), ModuleError> {
+    fn param_changed(
+        &mut self,
+        _n: &str,
+        _v: &mca_core::ParamValue,
+        p: &ParamSet,
+    ) -> Result<(), ModuleError> {
         let params = estimator_params(p).map_err(|e| ModuleError::failed(e.to_string()))?;
         let mut e = IntentionEstimator::new(&self.tables.intentions, params);
         // Keep the current estimate: a parameter change must not restart the temporal model.
@@ -207,9 +240,9 @@ impl Module for ExecutionModule {
     fn interface(&self) -> Interface {
         let t = self.engine.tables();
         let mut sensor_in = pdfi_edge(t);
-        sensor_in
-            .elements
-            .extend(EdgeSpec::new(["running_instance", "done_instance", "abort_instance"]).elements);
+        sensor_in.elements.extend(
+            EdgeSpec::new(["running_instance", "done_instance", "abort_instance"]).elements,
+        );
         let mut sensor_out = EdgeSpec::new(["case", "phi", "cutoff_hz", "possible_count"]);
         for prefix in ["tendency", "accumulated"] {
             sensor_out
@@ -224,8 +257,9 @@ impl Module for ExecutionModule {
 
     fn init(&mut self) -> Result<(), ModuleError> {
         if !self.record_path.is_empty() {
-            let f = File::create(&self.record_path)
-                .map_err(|e| ModuleError::fatal(format!("cannot create RUN file {}: {e}", self.record_path)))?;
+            let f = File::create(&self.record_path).map_err(|e| {
+                ModuleError::fatal(format!("cannot create RUN file {}: {e}", self.record_path))
+            })?;
             let mut w = BufWriter::new(f);
             w.write_all(replay::csv_header(self.engine.tables()).as_bytes())
                 .map_err(|e| ModuleError::fatal(format!("{}: {e}", self.record_path)))?;
@@ -257,12 +291,15 @@ impl Module for ExecutionModule {
         self.engine.step(cx.t(), pdfi, &self.signals);
         let e = &self.engine;
         let out = &mut io.sensor_out;
-        out.set(0, match e.case() {
-            Case::NoIntention => 1.0,
-            Case::TooMany => 1.5,
-            Case::Unique => 2.0,
-            Case::Proactive => 3.0,
-        });
+        out.set(
+            0,
+            match e.case() {
+                Case::NoIntention => 1.0,
+                Case::TooMany => 1.5,
+                Case::Unique => 2.0,
+                Case::Proactive => 3.0,
+            },
+        );
         out.set(1, e.phi());
         out.set(2, e.cutoff_hz());
         out.set(3, e.gamma().len() as f64);
@@ -277,7 +314,10 @@ impl Module for ExecutionModule {
             replay::csv_row(self.engine.tables(), &row, &mut self.line);
             if let Err(err) = w.write_all(self.line.as_bytes()) {
                 self.record = None;
-                return Err(ModuleError::failed(format!("RUN file {}: {err}; recording stopped", self.record_path)));
+                return Err(ModuleError::failed(format!(
+                    "RUN file {}: {err}; recording stopped",
+                    self.record_path
+                )));
             }
         }
         Ok(())
@@ -285,7 +325,8 @@ impl Module for ExecutionModule {
 
     fn control(&mut self, _cx: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let s = self.engine.suggestion();
-        io.control_out.set(0, s.action.map_or(0.0, |a| (a + 1) as f64));
+        io.control_out
+            .set(0, s.action.map_or(0.0, |a| (a + 1) as f64));
         io.control_out.set(1, f64::from(u8::from(s.pe_flag)));
         io.control_out.set(2, s.instance as f64);
         Ok(())
@@ -334,7 +375,11 @@ impl Module for HumanSim {
     fn sense(&mut self, cx: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
         use rand::Rng;
         let d = self.script.duration();
-        let t = if self.looped && d > 0.0 { cx.t() % d } else { cx.t() };
+        let t = if self.looped && d > 0.0 {
+            cx.t() % d
+        } else {
+            cx.t()
+        };
         let p = self.script.percept(t);
         let mut noisy = |v: f64, sigma: f64| match &self.noise {
             Some(_) if v.is_finite() => {
@@ -344,7 +389,9 @@ impl Module for HumanSim {
             }
             _ => v,
         };
-        let (ps, hs) = self.noise.map_or((0.0, 0.0), |n| (n.person_sigma_m, n.hand_sigma_m));
+        let (ps, hs) = self
+            .noise
+            .map_or((0.0, 0.0), |n| (n.person_sigma_m, n.hand_sigma_m));
         let out = &mut io.sensor_out;
         out.set(0, noisy(p.person_distance.unwrap_or(0.0), ps));
         // Untracked pairs are reported 10 m apart: edges carry finite numbers.
@@ -371,7 +418,9 @@ struct PdfiReplay {
 fn build_pdfi_replay(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
     let path = p.str("file")?.to_string();
     if path.is_empty() {
-        return Err(BuildError::Invalid("parameter 'file' (the PDFI CSV) is required".into()));
+        return Err(BuildError::Invalid(
+            "parameter 'file' (the PDFI CSV) is required".into(),
+        ));
     }
     Ok(Box::new(PdfiReplay {
         tables: load_tables(p)?,
@@ -385,7 +434,8 @@ fn build_pdfi_replay(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
 impl Module for PdfiReplay {
     fn interface(&self) -> Interface {
         let mut out = pdfi_edge(&self.tables);
-        out.elements.extend(EdgeSpec::new(["file_t", "finished"]).elements);
+        out.elements
+            .extend(EdgeSpec::new(["file_t", "finished"]).elements);
         Interface::new().sensor_out(out)
     }
 
@@ -445,11 +495,29 @@ mod tests {
         let m = build(&r, "proactive.execution")?;
         let i = m.interface();
         assert_eq!(i.sensor_in.width(), 6 + 3);
-        assert_eq!(i.control_out.names().collect::<Vec<_>>(), ["action", "pe_flag", "seq"]);
+        assert_eq!(
+            i.control_out.names().collect::<Vec<_>>(),
+            ["action", "pe_flag", "seq"]
+        );
         assert_eq!(i.sensor_out.width(), 4 + 16);
-        assert_eq!(build(&r, "proactive.intention")?.interface().sensor_out.width(), 6);
-        assert_eq!(build(&r, "proactive.human_sim")?.interface().sensor_out.width(), 6);
-        assert!(build(&r, "proactive.pdfi_replay").is_err(), "file is required");
+        assert_eq!(
+            build(&r, "proactive.intention")?
+                .interface()
+                .sensor_out
+                .width(),
+            6
+        );
+        assert_eq!(
+            build(&r, "proactive.human_sim")?
+                .interface()
+                .sensor_out
+                .width(),
+            6
+        );
+        assert!(
+            build(&r, "proactive.pdfi_replay").is_err(),
+            "file is required"
+        );
         Ok(())
     }
 
@@ -473,28 +541,40 @@ mod tests {
         for n in 0..150 {
             let cx = cycle(n);
             let none: [f64; 0] = [];
-            sim.sense(&cx, &mut SenseIo {
-                sensor_in: mca_core::EdgeIn::new(&none, &[]),
-                control_in: mca_core::EdgeIn::new(&none, &[]),
-                sensor_out: mca_core::EdgeOut::new(&mut percept),
-            })?;
-            est.sense(&cx, &mut SenseIo {
-                sensor_in: mca_core::EdgeIn::new(&percept, &fresh6),
-                control_in: mca_core::EdgeIn::new(&none, &[]),
-                sensor_out: mca_core::EdgeOut::new(&mut pdfi),
-            })?;
+            sim.sense(
+                &cx,
+                &mut SenseIo {
+                    sensor_in: mca_core::EdgeIn::new(&none, &[]),
+                    control_in: mca_core::EdgeIn::new(&none, &[]),
+                    sensor_out: mca_core::EdgeOut::new(&mut percept),
+                },
+            )?;
+            est.sense(
+                &cx,
+                &mut SenseIo {
+                    sensor_in: mca_core::EdgeIn::new(&percept, &fresh6),
+                    control_in: mca_core::EdgeIn::new(&none, &[]),
+                    sensor_out: mca_core::EdgeOut::new(&mut pdfi),
+                },
+            )?;
             exe_in[..6].copy_from_slice(&pdfi);
-            exe.sense(&cx, &mut SenseIo {
-                sensor_in: mca_core::EdgeIn::new(&exe_in, &fresh9),
-                control_in: mca_core::EdgeIn::new(&none, &[]),
-                sensor_out: mca_core::EdgeOut::new(&mut exe_sense),
-            })?;
-            exe.control(&cx, &mut ControlIo {
-                control_in: mca_core::EdgeIn::new(&none, &[]),
-                sensor_in: mca_core::EdgeIn::new(&exe_in, &fresh9),
-                sensor_out: &exe_sense,
-                control_out: mca_core::EdgeOut::new(&mut exe_out),
-            })?;
+            exe.sense(
+                &cx,
+                &mut SenseIo {
+                    sensor_in: mca_core::EdgeIn::new(&exe_in, &fresh9),
+                    control_in: mca_core::EdgeIn::new(&none, &[]),
+                    sensor_out: mca_core::EdgeOut::new(&mut exe_sense),
+                },
+            )?;
+            exe.control(
+                &cx,
+                &mut ControlIo {
+                    control_in: mca_core::EdgeIn::new(&none, &[]),
+                    sensor_in: mca_core::EdgeIn::new(&exe_in, &fresh9),
+                    sensor_out: &exe_sense,
+                    control_out: mca_core::EdgeOut::new(&mut exe_out),
+                },
+            )?;
             seen_shake |= exe_out[0] == shake;
         }
         assert!(seen_shake, "shake_hands was never suggested");

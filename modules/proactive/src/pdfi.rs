@@ -51,11 +51,17 @@ pub fn parse(text: &str, file: &str, intentions: &[String]) -> Result<PdfiSeries
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
     let Some((hline, header)) = lines.next() else {
-        return Err(err(1, "empty file: expected a header `t,<intention>,...`".into()));
+        return Err(err(
+            1,
+            "empty file: expected a header `t,<intention>,...`".into(),
+        ));
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     if cols.first() != Some(&"t") {
-        return Err(err(hline, format!("first column must be `t`, got `{}`", cols[0])));
+        return Err(err(
+            hline,
+            format!("first column must be `t`, got `{}`", cols[0]),
+        ));
     }
     // map[c] = index in `intentions` of column c + 1
     let mut map = Vec::with_capacity(cols.len() - 1);
@@ -63,7 +69,10 @@ pub fn parse(text: &str, file: &str, intentions: &[String]) -> Result<PdfiSeries
         let Some(j) = intentions.iter().position(|i| i == c) else {
             return Err(err(
                 hline,
-                format!("unknown intention `{c}` (the tables have: {})", intentions.join(", ")),
+                format!(
+                    "unknown intention `{c}` (the tables have: {})",
+                    intentions.join(", ")
+                ),
             ));
         };
         if map.contains(&j) {
@@ -78,14 +87,20 @@ pub fn parse(text: &str, file: &str, intentions: &[String]) -> Result<PdfiSeries
             .filter(|(j, _)| !map.contains(j))
             .map(|(_, n)| n.as_str())
             .collect();
-        return Err(err(hline, format!("missing intention columns: {}", missing.join(", "))));
+        return Err(err(
+            hline,
+            format!("missing intention columns: {}", missing.join(", ")),
+        ));
     }
     let mut rows = Vec::new();
     let mut last_t = f64::NEG_INFINITY;
     for (ln, l) in lines {
         let fields: Vec<&str> = l.split(',').map(str::trim).collect();
         if fields.len() != cols.len() {
-            return Err(err(ln, format!("expected {} fields, got {}", cols.len(), fields.len())));
+            return Err(err(
+                ln,
+                format!("expected {} fields, got {}", cols.len(), fields.len()),
+            ));
         }
         let num = |s: &str, what: &str| -> Result<f64, PdfiError> {
             s.parse::<f64>()
@@ -95,14 +110,20 @@ pub fn parse(text: &str, file: &str, intentions: &[String]) -> Result<PdfiSeries
         };
         let t = num(fields[0], "t")?;
         if t <= last_t {
-            return Err(err(ln, format!("t = {t} does not increase (previous {last_t})")));
+            return Err(err(
+                ln,
+                format!("t = {t} does not increase (previous {last_t})"),
+            ));
         }
         last_t = t;
         let mut p = vec![0.0; intentions.len()];
         for (c, f) in fields[1..].iter().enumerate() {
-            let v = num(f, &cols[c + 1].to_string())?;
+            let v = num(f, cols[c + 1])?;
             if !(-1e-9..=1.0 + 1e-9).contains(&v) {
-                return Err(err(ln, format!("{}: probability {v} outside [0, 1]", cols[c + 1])));
+                return Err(err(
+                    ln,
+                    format!("{}: probability {v} outside [0, 1]", cols[c + 1]),
+                ));
             }
             p[map[c]] = v.clamp(0.0, 1.0);
         }
@@ -143,7 +164,11 @@ mod tests {
 
     #[test]
     fn columns_are_mapped_by_name() -> Result<(), PdfiError> {
-        let s = parse("# comment\nt,b,a\n0.0,0.25,0.75\n\n0.1,1,0\n", "f.csv", &names())?;
+        let s = parse(
+            "# comment\nt,b,a\n0.0,0.25,0.75\n\n0.1,1,0\n",
+            "f.csv",
+            &names(),
+        )?;
         assert_eq!(s.rows.len(), 2);
         assert_eq!(s.rows[0].p, vec![0.75, 0.25]);
         assert_eq!(s.rows[1].t, 0.1);
@@ -161,9 +186,13 @@ mod tests {
         assert_eq!(e, Some(1));
         let e = parse("t,a\n", "f.csv", &names()).err().map(|e| e.message);
         assert_eq!(e.as_deref(), Some("missing intention columns: b"));
-        let e = parse("t,a,b\n0,0.5,0.5\n0,0.5,0.5\n", "f.csv", &names()).err().map(|e| e.line);
+        let e = parse("t,a,b\n0,0.5,0.5\n0,0.5,0.5\n", "f.csv", &names())
+            .err()
+            .map(|e| e.line);
         assert_eq!(e, Some(3));
-        let e = parse("t,a,b\n0,1.5,0.5\n", "f.csv", &names()).err().map(|e| e.line);
+        let e = parse("t,a,b\n0,1.5,0.5\n", "f.csv", &names())
+            .err()
+            .map(|e| e.line);
         assert_eq!(e, Some(2));
     }
 

@@ -57,7 +57,10 @@ impl RunData {
 
     pub fn parse(text: &str, file: &str) -> Result<RunData, PlotError> {
         let err = |line: usize, m: String| PlotError(format!("{file}:{line}: {m}"));
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         let Some((_, header)) = lines.next() else {
             return Err(err(1, "empty RUN file".into()));
         };
@@ -83,7 +86,10 @@ impl RunData {
         let exe_i = cols.iter().position(|c| *c == "executing_action");
         let ev_i = cols.iter().position(|c| *c == "event");
         let n = intentions.len();
-        if n == 0 || [&filt_i, &post_i, &poss_i].iter().any(|g| g.len() != n) || acc_i.len() != actions.len() {
+        if n == 0
+            || [&filt_i, &post_i, &poss_i].iter().any(|g| g.len() != n)
+            || acc_i.len() != actions.len()
+        {
             return Err(err(1, "the raw_/filtered_/posterior_/possible_ or tendency_/accumulated_ columns do not match".into()));
         }
         let mut d = RunData {
@@ -105,7 +111,10 @@ impl RunData {
             let ln = i + 1;
             let f: Vec<&str> = l.split(',').map(str::trim).collect();
             if f.len() != cols.len() {
-                return Err(err(ln, format!("expected {} fields, got {}", cols.len(), f.len())));
+                return Err(err(
+                    ln,
+                    format!("expected {} fields, got {}", cols.len(), f.len()),
+                ));
             }
             let num = |k: usize| -> Result<f64, PlotError> {
                 f[k].parse::<f64>()
@@ -207,7 +216,13 @@ fn ensure_font() -> Result<(), PlotError> {
 }
 
 /// Draws `data` into `out` (`.svg` or `.png`), limited to `[from, to]` seconds when given.
-pub fn draw(data: &RunData, out: &Path, figure: Figure, from: Option<f64>, to: Option<f64>) -> Result<(), PlotError> {
+pub fn draw(
+    data: &RunData,
+    out: &Path,
+    figure: Figure,
+    from: Option<f64>,
+    to: Option<f64>,
+) -> Result<(), PlotError> {
     ensure_font()?;
     let lo = data.t.partition_point(|t| from.is_some_and(|f| *t < f));
     let hi = data.t.partition_point(|t| to.is_none_or(|e| *t <= e));
@@ -225,9 +240,24 @@ pub fn draw(data: &RunData, out: &Path, figure: Figure, from: Option<f64>, to: O
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
-        Some("svg") => render(SVGBackend::new(out, size).into_drawing_area(), data, figure, lo, hi),
-        Some("png") => render(BitMapBackend::new(out, size).into_drawing_area(), data, figure, lo, hi),
-        _ => Err(PlotError(format!("{}: the extension must be .svg or .png", out.display()))),
+        Some("svg") => render(
+            SVGBackend::new(out, size).into_drawing_area(),
+            data,
+            figure,
+            lo,
+            hi,
+        ),
+        Some("png") => render(
+            BitMapBackend::new(out, size).into_drawing_area(),
+            data,
+            figure,
+            lo,
+            hi,
+        ),
+        _ => Err(PlotError(format!(
+            "{}: the extension must be .svg or .png",
+            out.display()
+        ))),
     }
 }
 
@@ -259,8 +289,21 @@ where
         )
         .map_err(pe)?;
     let kinds: &[Panel] = match figure {
-        Figure::All => &[Panel::Raw, Panel::Filtered, Panel::Posterior, Panel::Possible, Panel::Tendency, Panel::Accumulated, Panel::Selected],
-        Figure::Intentions => &[Panel::Raw, Panel::Filtered, Panel::Posterior, Panel::Possible],
+        Figure::All => &[
+            Panel::Raw,
+            Panel::Filtered,
+            Panel::Posterior,
+            Panel::Possible,
+            Panel::Tendency,
+            Panel::Accumulated,
+            Panel::Selected,
+        ],
+        Figure::Intentions => &[
+            Panel::Raw,
+            Panel::Filtered,
+            Panel::Posterior,
+            Panel::Possible,
+        ],
         Figure::Actions => &[Panel::Possible, Panel::Accumulated, Panel::Selected],
     };
     let areas = body.split_evenly((kinds.len(), 1));
@@ -299,16 +342,20 @@ where
     let (title, series, names) = match kind {
         Panel::Raw => ("raw PDFI p(I)", &d.raw, &d.intentions),
         Panel::Filtered => ("after median and IIR filter", &d.filtered, &d.intentions),
-        Panel::Posterior => ("a-posteriori PDFI (Bayesian filter)", &d.posterior, &d.intentions),
+        Panel::Posterior => (
+            "a-posteriori PDFI (Bayesian filter)",
+            &d.posterior,
+            &d.intentions,
+        ),
         Panel::Possible => ("possible intentions", &d.possible, &d.intentions),
         Panel::Tendency => ("action tendencies t(a)", &d.tendency, &d.actions),
-        _ => ("accumulated action tendencies t_f(a)", &d.accumulated, &d.actions),
+        _ => (
+            "accumulated action tendencies t_f(a)",
+            &d.accumulated,
+            &d.actions,
+        ),
     };
-    let y_max = series[lo..hi]
-        .iter()
-        .flatten()
-        .copied()
-        .fold(1.0, f64::max);
+    let y_max = series[lo..hi].iter().flatten().copied().fold(1.0, f64::max);
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 16))
         .margin(6)
@@ -330,7 +377,14 @@ where
             .draw_series(LineSeries::new(pts, color(k).stroke_width(1)))
             .map_err(pe)?;
     }
-    draw_legend(legend, names.iter().map(String::as_str).enumerate().map(|(k, n)| (n, color(k))))
+    draw_legend(
+        legend,
+        names
+            .iter()
+            .map(String::as_str)
+            .enumerate()
+            .map(|(k, n)| (n, color(k))),
+    )
 }
 
 fn draw_legend<'a, DB: DrawingBackend>(
@@ -344,8 +398,12 @@ where
         let y = 22 + i as i32 * 18;
         area.draw(&PathElement::new(vec![(6, y), (30, y)], c.stroke_width(3)))
             .map_err(pe)?;
-        area.draw(&Text::new(name.to_string(), (36, y - 7), ("sans-serif", 13)))
-            .map_err(pe)?;
+        area.draw(&Text::new(
+            name.to_string(),
+            (36, y - 7),
+            ("sans-serif", 13),
+        ))
+        .map_err(pe)?;
     }
     Ok(())
 }
@@ -370,7 +428,10 @@ where
         .margin(6)
         .x_label_area_size(22)
         .y_label_area_size(160)
-        .build_cartesian_2d(d.t[lo]..d.t[hi - 1].max(d.t[lo] + 0.1), -1.5..(m as f64 + 0.5))
+        .build_cartesian_2d(
+            d.t[lo]..d.t[hi - 1].max(d.t[lo] + 0.1),
+            -1.5..(m as f64 + 0.5),
+        )
         .map_err(pe)?;
     let label = move |y: &f64| {
         let k = y.round();
@@ -422,10 +483,16 @@ where
         pts
     };
     chart
-        .draw_series(LineSeries::new(steps(&|i| level(d.executing[i])), RGBColor(170, 170, 170).stroke_width(6)))
+        .draw_series(LineSeries::new(
+            steps(&|i| level(d.executing[i])),
+            RGBColor(170, 170, 170).stroke_width(6),
+        ))
         .map_err(pe)?;
     chart
-        .draw_series(LineSeries::new(steps(&|i| level(d.selected[i])), color(0).stroke_width(2)))
+        .draw_series(LineSeries::new(
+            steps(&|i| level(d.selected[i])),
+            color(0).stroke_width(2),
+        ))
         .map_err(pe)?;
     chart
         .draw_series(
@@ -470,8 +537,11 @@ tendency_x,accumulated_x,selected_action,pe_flag,instance,case,executing_action,
 
     #[test]
     fn bad_rows_name_the_line() {
-        let bad = RUN.replace("0.1,0.9,0.1,0.9", "0.1,zz,0.1,0.9");
-        let e = RunData::parse(&bad, "r.csv").err().map(|e| e.0).unwrap_or_default();
+        let bad = RUN.replace("\n0.1,0.9,", "\n0.1,zz,");
+        let e = RunData::parse(&bad, "r.csv")
+            .err()
+            .map(|e| e.0)
+            .unwrap_or_default();
         assert!(e.starts_with("r.csv:3: raw_a"), "{e}");
         let bad = RUN.replace(",x,1,1,3", ",y,1,1,3");
         assert!(RunData::parse(&bad, "r.csv").is_err());

@@ -71,7 +71,13 @@ impl SimSupervisor {
 
     /// One cycle at `t` with this cycle's suggestion; signals for the engine go to `signals`
     /// (delivered the next cycle, as over an edge).
-    pub fn cycle(&mut self, t: f64, s: Suggestion, signals: &mut Vec<Signal>, events: &mut Vec<SupervisorEvent>) {
+    pub fn cycle(
+        &mut self,
+        t: f64,
+        s: Suggestion,
+        signals: &mut Vec<Signal>,
+        events: &mut Vec<SupervisorEvent>,
+    ) {
         if let Some(task) = &self.running {
             let d = self.durations.get(task.action).copied().unwrap_or(0.0);
             // Small tolerance: cycle times are sums of 0.1 s steps.
@@ -79,7 +85,9 @@ impl SimSupervisor {
                 if task.instance != 0 {
                     signals.push(Signal::Done(task.instance));
                 }
-                events.push(SupervisorEvent::Done { action: task.action });
+                events.push(SupervisorEvent::Done {
+                    action: task.action,
+                });
                 self.running = None;
             }
         }
@@ -99,7 +107,9 @@ impl SimSupervisor {
         };
         let replace = match &self.running {
             None => None,
-            Some(task) if task.preemptible && task.action != a => Some((task.instance, task.action)),
+            Some(task) if task.preemptible && task.action != a => {
+                Some((task.instance, task.action))
+            }
             Some(_) => return,
         };
         if let Some((instance, old)) = replace {
@@ -168,10 +178,20 @@ pub fn run(tables: &Tables, series: &PdfiSeries, commands: &[MmiCommand]) -> Vec
 }
 
 fn event_text(tables: &Tables, e: &SupervisorEvent) -> String {
-    let name = |a: &usize| tables.actions.get(*a).map_or("?", String::as_str).to_string();
+    let name = |a: &usize| {
+        tables
+            .actions
+            .get(*a)
+            .map_or("?", String::as_str)
+            .to_string()
+    };
     match e {
         SupervisorEvent::Started { action, proactive } => {
-            format!("start {}{}", name(action), if *proactive { " (PE)" } else { "" })
+            format!(
+                "start {}{}",
+                name(action),
+                if *proactive { " (PE)" } else { "" }
+            )
         }
         SupervisorEvent::Done { action } => format!("done {}", name(action)),
         SupervisorEvent::Replaced { old, new } => format!("replace {} by {}", name(old), name(new)),
@@ -198,9 +218,18 @@ pub fn csv_header(tables: &Tables) -> String {
 
 /// Appends one RUN line (with newline) to `s`.
 pub fn csv_row(tables: &Tables, r: &RunRow, s: &mut String) {
-    let name = |a: Option<usize>| a.and_then(|a| tables.actions.get(a)).map_or("", String::as_str);
+    let name = |a: Option<usize>| {
+        a.and_then(|a| tables.actions.get(a))
+            .map_or("", String::as_str)
+    };
     let _ = write!(s, "{:.1}", r.t);
-    for v in r.raw.iter().chain(&r.filtered).chain(&r.posterior).chain(&r.possible) {
+    for v in r
+        .raw
+        .iter()
+        .chain(&r.filtered)
+        .chain(&r.posterior)
+        .chain(&r.possible)
+    {
         let _ = write!(s, ",{v:.4}");
     }
     for v in r.tendencies.iter().chain(&r.accumulated) {
@@ -231,7 +260,12 @@ pub fn to_csv(tables: &Tables, rows: &[RunRow]) -> String {
 }
 
 /// A RUN row from the engine's state after a step (the running system records these).
-pub fn row_from_engine(t: f64, engine: &ProactiveEngine, executing: Option<usize>, events: Vec<SupervisorEvent>) -> RunRow {
+pub fn row_from_engine(
+    t: f64,
+    engine: &ProactiveEngine,
+    executing: Option<usize>,
+    events: Vec<SupervisorEvent>,
+) -> RunRow {
     let s = engine.suggestion();
     RunRow {
         t,
@@ -287,7 +321,12 @@ mod tests {
         let (mut sig, mut ev) = (vec![], vec![]);
         sup.command(0.0, 2, &mut sig);
         for n in 1..50 {
-            sup.cycle(n as f64 * 0.1, sugg(Some(n % 2), true, n as u64), &mut sig, &mut ev);
+            sup.cycle(
+                n as f64 * 0.1,
+                sugg(Some(n % 2), true, n as u64),
+                &mut sig,
+                &mut ev,
+            );
         }
         assert_eq!(sup.running(), Some(2));
         assert!(sig.is_empty(), "{sig:?}");

@@ -56,7 +56,10 @@ impl Script {
             }
             if !header {
                 if l.replace(' ', "") != "t,person_distance,cup,plate,context" {
-                    return Err(err(ln, format!("expected header `t,person_distance,cup,plate,context`, got `{l}`")));
+                    return Err(err(
+                        ln,
+                        format!("expected header `t,person_distance,cup,plate,context`, got `{l}`"),
+                    ));
                 }
                 header = true;
                 continue;
@@ -66,12 +69,18 @@ impl Script {
                 return Err(err(ln, format!("expected 5 fields, got {}", f.len())));
             }
             let mut v = [0.0; 5];
-            for (k, (s, name)) in f.iter().zip(["t", "person_distance", "cup", "plate", "context"]).enumerate() {
+            for (k, (s, name)) in f
+                .iter()
+                .zip(["t", "person_distance", "cup", "plate", "context"])
+                .enumerate()
+            {
                 v[k] = s
                     .parse::<f64>()
                     .ok()
                     .filter(|x| x.is_finite() && *x >= 0.0)
-                    .ok_or_else(|| err(ln, format!("{name}: `{s}` is not a non-negative number")))?;
+                    .ok_or_else(|| {
+                        err(ln, format!("{name}: `{s}` is not a non-negative number"))
+                    })?;
             }
             let context = RobotContext::from_code(v[4])
                 .filter(|_| v[4].fract() == 0.0)
@@ -108,7 +117,11 @@ impl Script {
         let i = k.partition_point(|f| f.t <= t).saturating_sub(1);
         let a = k[i];
         let b = k.get(i + 1).copied().unwrap_or(a);
-        let w = if b.t > a.t { ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0) } else { 0.0 };
+        let w = if b.t > a.t {
+            ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let lerp = |x: f64, y: f64| x + w * (y - x);
         let far = f64::INFINITY;
         Percept {
@@ -202,7 +215,11 @@ mod tests {
 
     #[test]
     fn script_errors_name_the_line() {
-        let e = Script::parse("t,person_distance,cup,plate,context\n0,1,1,1,0\n1,1,1,1,5\n", "s.csv").err();
+        let e = Script::parse(
+            "t,person_distance,cup,plate,context\n0,1,1,1,0\n1,1,1,1,5\n",
+            "s.csv",
+        )
+        .err();
         assert_eq!(e.map(|e| e.line), Some(3));
         let e = Script::parse("t,x\n", "s.csv").err();
         assert_eq!(e.map(|e| e.line), Some(1));
@@ -210,10 +227,17 @@ mod tests {
 
     #[test]
     fn simulation_is_reproducible_and_valid() -> Result<(), ScriptError> {
-        let names: Vec<String> = ["pour_drink", "put_down_pot", "give_object_to_robot", "take_object_from_robot", "shake_hands", "happy"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
+        let names: Vec<String> = [
+            "pour_drink",
+            "put_down_pot",
+            "give_object_to_robot",
+            "take_object_from_robot",
+            "shake_hands",
+            "happy",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
         let s = Script::serving()?;
         let run = |seed| {
             let mut e = IntentionEstimator::new(&names, EstimatorParams::default());
@@ -226,7 +250,10 @@ mod tests {
         }
         // shake hands dominates while the person stands close and empty-handed (t = 12 s)
         let row = &a.rows[120];
-        assert_eq!((0..6).fold(0, |b, i| if row.p[i] > row.p[b] { i } else { b }), 4);
+        assert_eq!(
+            (0..6).fold(0, |b, i| if row.p[i] > row.p[b] { i } else { b }),
+            4
+        );
         Ok(())
     }
 }

@@ -107,7 +107,8 @@ impl SuccessStats {
     /// Completed versus human-aborted executions, in [0, 1].
     pub fn success_rate(&self) -> f64 {
         let c = self.overall;
-        (c.done + self.prior_weight * self.prior_rate) / (c.done + c.aborted + self.prior_weight).max(1e-12)
+        (c.done + self.prior_weight * self.prior_rate)
+            / (c.done + c.aborted + self.prior_weight).max(1e-12)
     }
 
     /// (done, aborted) over all actions.

@@ -146,18 +146,22 @@ impl fmt::Display for Tables {
 
 /// 1-based line on which `key = ...` first appears, for error messages.
 fn line_of(src: &str, key: &str) -> Option<usize> {
-    src.lines().position(|l| {
-        let l = l.trim_start();
-        l.strip_prefix(key)
-            .is_some_and(|rest| rest.trim_start().starts_with('='))
-    })
-    .map(|i| i + 1)
+    src.lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map(|i| i + 1)
 }
 
 impl Tables {
     /// The embedded default tables.
     pub fn default_tables() -> Result<Tables, TablesError> {
-        Tables::parse(DEFAULT_TABLES_TOML, "<embedded config/proactive-tables.toml>")
+        Tables::parse(
+            DEFAULT_TABLES_TOML,
+            "<embedded config/proactive-tables.toml>",
+        )
     }
 
     /// Reads and validates a tables file.
@@ -196,14 +200,18 @@ impl Tables {
         for (key, names) in [("intentions", &raw.intentions), ("actions", &raw.actions)] {
             for (i, a) in names.iter().enumerate() {
                 if a.is_empty() || a.contains([',', ' ', '"']) {
-                    return Err(err(key, format!("name '{a}' must be non-empty without ',', ' ' or '\"'")));
+                    return Err(err(
+                        key,
+                        format!("name '{a}' must be non-empty without ',', ' ' or '\"'"),
+                    ));
                 }
                 if names[..i].contains(a) {
                     return Err(err(key, format!("'{a}' appears twice")));
                 }
             }
         }
-        check_matrix(&raw.action_selection, m, n, 0.0, 1.0).map_err(|e| err("action_selection", e))?;
+        check_matrix(&raw.action_selection, m, n, 0.0, 1.0)
+            .map_err(|e| err("action_selection", e))?;
         check_matrix(&raw.energization, m, m, -1.0, 1.0).map_err(|e| err("energization", e))?;
         check_vector(&raw.static_value, m, 0.0, 1.0).map_err(|e| err("static_value", e))?;
         check_vector(&raw.risk, m, 0.0, 1.0).map_err(|e| err("risk", e))?;
@@ -218,7 +226,10 @@ impl Tables {
                 1.0 / (2.0 * n as f64)
             }
             Threshold::Formula(s) => {
-                return Err(err("thresh_max_diff", format!("'{s}' is neither a number nor \"1/(2N)\"")));
+                return Err(err(
+                    "thresh_max_diff",
+                    format!("'{s}' is neither a number nor \"1/(2N)\""),
+                ));
             }
         };
         let params = Parameters {
@@ -241,33 +252,72 @@ impl Tables {
             }
         };
         range("cycle_ms", p.cycle_ms, 1.0, 10_000.0)?;
-        if params.filter_depth_median == 0 || params.filter_depth_median % 2 == 0 {
+        if params.filter_depth_median == 0 || params.filter_depth_median.is_multiple_of(2) {
             return Err(err("filter_depth_median", "must be odd (5.5.1)".into()));
         }
         range("pe_max", params.pe_max as f64, 2.0, n as f64)?;
         range("thresh_max_diff", thresh_max_diff, 0.0, 1.0)?;
-        range("inhibitory_gain_alpha", params.inhibitory_gain_alpha, 0.0, 1e6)?;
-        range("inhibitory_gain_beta", params.inhibitory_gain_beta, 0.0, 1e6)?;
+        range(
+            "inhibitory_gain_alpha",
+            params.inhibitory_gain_alpha,
+            0.0,
+            1e6,
+        )?;
+        range(
+            "inhibitory_gain_beta",
+            params.inhibitory_gain_beta,
+            0.0,
+            1e6,
+        )?;
         if params.inhibitory_gain_alpha + params.inhibitory_gain_beta <= 0.0 {
-            return Err(err("inhibitory_gain_alpha", "alpha + beta must be positive".into()));
+            return Err(err(
+                "inhibitory_gain_alpha",
+                "alpha + beta must be positive".into(),
+            ));
         }
         range("phi_min", params.phi_min, 0.0, 1.0)?;
         range("phi_max", params.phi_max, params.phi_min, 1.0)?;
-        range("phi_initial", params.phi_initial, params.phi_min, params.phi_max)?;
-        range("finished_block_time_s", params.finished_block_time_s, 0.0, 3600.0)?;
+        range(
+            "phi_initial",
+            params.phi_initial,
+            params.phi_min,
+            params.phi_max,
+        )?;
+        range(
+            "finished_block_time_s",
+            params.finished_block_time_s,
+            0.0,
+            3600.0,
+        )?;
 
         let t = raw.tuning;
-        for (key, a, b) in [("base_alpha", t.base_alpha, t.base_beta), ("h2_alpha", t.h2_alpha, t.h2_beta)] {
+        for (key, a, b) in [
+            ("base_alpha", t.base_alpha, t.base_beta),
+            ("h2_alpha", t.h2_alpha, t.h2_beta),
+        ] {
             range(key, a, 0.0, 1e6)?;
             range(key, b, 0.0, 1e6)?;
             if a <= 0.0 {
-                return Err(err(key, "alpha must be positive so the estimate learns".into()));
+                return Err(err(
+                    key,
+                    "alpha must be positive so the estimate learns".into(),
+                ));
             }
         }
         range("h2_decay", t.h2_decay, 0.0, 1.0)?;
         let nyquist = 0.5 / params.cycle_s;
-        range("iir_cutoff_min_hz", t.iir_cutoff_min_hz, 1e-3, nyquist * 0.99)?;
-        range("iir_cutoff_max_hz", t.iir_cutoff_max_hz, t.iir_cutoff_min_hz, nyquist * 0.99)?;
+        range(
+            "iir_cutoff_min_hz",
+            t.iir_cutoff_min_hz,
+            1e-3,
+            nyquist * 0.99,
+        )?;
+        range(
+            "iir_cutoff_max_hz",
+            t.iir_cutoff_max_hz,
+            t.iir_cutoff_min_hz,
+            nyquist * 0.99,
+        )?;
         range("success_prior_weight", t.success_prior_weight, 0.0, 1e6)?;
         range("outflow", t.outflow, 0.0, 1.0)?;
         range("level_max", t.level_max, 1e-6, 1e6)?;
@@ -310,13 +360,26 @@ fn check_vector(v: &[f64], len: usize, lo: f64, hi: f64) -> Result<(), String> {
     if v.len() != len {
         return Err(format!("expected {len} values, got {}", v.len()));
     }
-    match v.iter().position(|x| !(x.is_finite() && *x >= lo && *x <= hi)) {
-        Some(i) => Err(format!("value {} (entry {}) is outside [{lo}, {hi}]", v[i], i + 1)),
+    match v
+        .iter()
+        .position(|x| !(x.is_finite() && *x >= lo && *x <= hi))
+    {
+        Some(i) => Err(format!(
+            "value {} (entry {}) is outside [{lo}, {hi}]",
+            v[i],
+            i + 1
+        )),
         None => Ok(()),
     }
 }
 
-fn check_matrix(rows: &[Vec<f64>], n_rows: usize, n_cols: usize, lo: f64, hi: f64) -> Result<(), String> {
+fn check_matrix(
+    rows: &[Vec<f64>],
+    n_rows: usize,
+    n_cols: usize,
+    lo: f64,
+    hi: f64,
+) -> Result<(), String> {
     if rows.len() != n_rows {
         return Err(format!("expected {n_rows} rows, got {}", rows.len()));
     }
@@ -350,8 +413,15 @@ mod tests {
         let e = e.map(|e| e.to_string()).unwrap_or_default();
         assert!(e.starts_with("x.toml:"), "{e}");
         assert!(e.contains("risk") && e.contains("1.5"), "{e}");
-        let line: usize = e.split(':').nth(1).and_then(|l| l.parse().ok()).unwrap_or(0);
-        assert_eq!(src.lines().nth(line - 1).map(|l| l.starts_with("risk")), Some(true));
+        let line: usize = e
+            .split(':')
+            .nth(1)
+            .and_then(|l| l.parse().ok())
+            .unwrap_or(0);
+        assert_eq!(
+            src.lines().nth(line - 1).map(|l| l.starts_with("risk")),
+            Some(true)
+        );
     }
 
     #[test]
@@ -359,7 +429,10 @@ mod tests {
         let src = DEFAULT_TABLES_TOML.replace("pe_max = 3", "pe_max = 3\npe_maxx = 4");
         assert!(Tables::parse(&src, "x").is_err());
         let src = DEFAULT_TABLES_TOML.replace("static_value = [1.0, 1.0,", "static_value = [1.0,");
-        let e = Tables::parse(&src, "x").err().map(|e| e.message).unwrap_or_default();
+        let e = Tables::parse(&src, "x")
+            .err()
+            .map(|e| e.message)
+            .unwrap_or_default();
         assert!(e.contains("expected 8 values"), "{e}");
     }
 }

@@ -20,7 +20,9 @@ impl InhibitoryGain {
     /// Eq. 5.16 at the start of action `a_k`:
     /// `ig_{n+1}(a_i) = (alpha ae(a_k, a_i) + beta ig_n(a_i)) / (alpha + beta)`.
     pub fn on_start(&mut self, k: usize, energization: &[Vec<f64>]) {
-        let Some(row) = energization.get(k) else { return };
+        let Some(row) = energization.get(k) else {
+            return;
+        };
         let s = self.alpha + self.beta;
         for (g, ae) in self.ig.iter_mut().zip(row) {
             *g = (self.alpha * ae + self.beta * *g) / s;

@@ -52,7 +52,9 @@ impl GraspType {
 
     /// Decodes an edge value; `None` for 0 and for anything that is not a known id.
     pub fn from_f64(v: f64) -> Option<GraspType> {
-        GraspType::ALL.into_iter().find(|g| f64::from(g.id()) == v.round())
+        GraspType::ALL
+            .into_iter()
+            .find(|g| f64::from(g.id()) == v.round())
     }
 
     /// The fingers that move, as a bit mask thumb=0 .. little=4.

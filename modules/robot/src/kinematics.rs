@@ -57,7 +57,15 @@ enum Axis {
     Z,
 }
 
-const AXES: [Axis; DOF] = [Axis::Z, Axis::Y, Axis::X, Axis::Y, Axis::X, Axis::Y, Axis::Z];
+const AXES: [Axis; DOF] = [
+    Axis::Z,
+    Axis::Y,
+    Axis::X,
+    Axis::Y,
+    Axis::X,
+    Axis::Y,
+    Axis::Z,
+];
 
 /// Geometry, limits and control gains of the arm.
 #[derive(Debug, Clone)]
@@ -329,7 +337,12 @@ mod tests {
         let (qa, _) = arm.solve(&seed, &target, -0.4);
         let (qb, eb) = arm.solve(&qa, &target, 0.4);
         assert!(eb.0 < 1e-3);
-        assert!(qb[2] > qa[2] + 0.2, "elbow swivel moved: {} -> {}", qa[2], qb[2]);
+        assert!(
+            qb[2] > qa[2] + 0.2,
+            "elbow swivel moved: {} -> {}",
+            qa[2],
+            qb[2]
+        );
     }
 
     proptest! {

@@ -9,6 +9,9 @@
 //! * [`skill`] is the task execution layer: an [`skill::Executor`] (arm planner or hand
 //!   planner) takes [`skill::ExecRequest`]s carrying plain-data [`skill::SkillObject`]s, runs the
 //!   skill state machine and raises [`skill::SkillSignal`]s tagged with the task instance.
+//! * [`edges`] and [`skill::wire`] are the edge layouts between the robot, the planners and
+//!   the execution supervisor; [`ring`] carries event streams (requests, signals) losslessly
+//!   over latest-value edges.
 //! * `modules` wraps the simulation as `robot.sim` and the two planners as `robot.skills`.
 //!
 //! ```
@@ -29,9 +32,11 @@
 //! ```
 
 pub mod driver;
+pub mod edges;
 pub mod hand;
 pub mod kinematics;
 pub mod modules;
+pub mod ring;
 pub mod sim;
 pub mod skill;
 pub mod world;

@@ -112,11 +112,12 @@ impl SimRobot {
         s.target_reached = reached;
         s.held = self.world.held().map(|o| o.kind);
         s.objects.clear();
-        s.objects.extend(self.world.objects.iter().map(|o| ObjectView {
-            kind: o.kind,
-            grasp_point: o.grasp_point,
-            place: o.place,
-        }));
+        s.objects
+            .extend(self.world.objects.iter().map(|o| ObjectView {
+                kind: o.kind,
+                grasp_point: o.grasp_point,
+                place: o.place,
+            }));
         s.human_hand = self.world.human_hand;
         s.wrench = [0.0; 6];
         if let Some(o) = self.world.held() {
@@ -201,7 +202,11 @@ mod tests {
     #[test]
     fn cartesian_setpoint_moves_the_tool_to_the_bottle() {
         let mut sim = SimRobot::kitchen();
-        let Some(bottle) = sim.state().object(ObjectKind::Bottle).map(|o| o.grasp_point) else {
+        let Some(bottle) = sim
+            .state()
+            .object(ObjectKind::Bottle)
+            .map(|o| o.grasp_point)
+        else {
             panic!("the kitchen has a bottle");
         };
         let mut pose = start_pose();

@@ -33,7 +33,9 @@ impl ObjectKind {
     }
 
     pub fn from_f64(v: f64) -> Option<ObjectKind> {
-        ObjectKind::ALL.into_iter().find(|k| f64::from(k.id()) == v.round())
+        ObjectKind::ALL
+            .into_iter()
+            .find(|k| f64::from(k.id()) == v.round())
     }
 
     pub fn name(self) -> &'static str {
@@ -286,7 +288,10 @@ mod tests {
             position: rim,
             rotation: Rotation3::from_euler_angles(0.0, std::f64::consts::FRAC_PI_2, 0.0),
         };
-        assert!(w.contact_closure(&top, Some(GraspType::RimTwoInThumbOut)).is_some());
+        assert!(
+            w.contact_closure(&top, Some(GraspType::RimTwoInThumbOut))
+                .is_some()
+        );
         w.step(&top, &closed(GraspType::RimTwoInThumbOut));
         assert_eq!(w.held().map(|o| o.kind), Some(ObjectKind::Cup));
         let lifted = Pose {
@@ -307,6 +312,9 @@ mod tests {
             Place::WithHuman
         );
         let high = Vector3::new(0.5, 0.0, 0.2);
-        assert_eq!(release_place(high, ObjectKind::Bottle, None), Place::Dropped);
+        assert_eq!(
+            release_place(high, ObjectKind::Bottle, None),
+            Place::Dropped
+        );
     }
 }

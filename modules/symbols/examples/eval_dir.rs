@@ -24,10 +24,17 @@ fn options() -> Options {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let dir = PathBuf::from(args.first().ok_or("usage: eval_dir DIR [ud|ui] [K] [R] [algorithm]")?);
+    let dir = PathBuf::from(
+        args.first()
+            .ok_or("usage: eval_dir DIR [ud|ui] [K] [R] [algorithm]")?,
+    );
     let d = xml::read_dir(&dir)?;
     let bad = d.skipped;
-    let samples: Vec<Sample> = d.gestures.into_iter().map(|(p, l)| Sample::from_log(&p, &dir, l)).collect();
+    let samples: Vec<Sample> = d
+        .gestures
+        .into_iter()
+        .map(|(p, l)| Sample::from_log(&p, &dir, l))
+        .collect();
     let cfg = EvalConfig {
         protocol: if args.get(1).map(String::as_str) == Some("ui") {
             Protocol::UserIndependent
@@ -37,13 +44,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         templates_per_class: args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1),
         repeat: args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1),
         seed: 1,
-        algorithm: args.get(4).and_then(|s| Algorithm::parse(s)).unwrap_or_default(),
+        algorithm: args
+            .get(4)
+            .and_then(|s| Algorithm::parse(s))
+            .unwrap_or_default(),
         options: options(),
     };
     let r = evaluate(&samples, &cfg);
     println!(
         "{} K={} R={} {}: {}/{} = {:.4}, {:.1} us; {} skipped",
-        r.protocol, r.templates_per_class, r.repeat, r.algorithm, r.correct, r.candidates, r.accuracy, r.mean_classify_us, bad.len()
+        r.protocol,
+        r.templates_per_class,
+        r.repeat,
+        r.algorithm,
+        r.correct,
+        r.candidates,
+        r.accuracy,
+        r.mean_classify_us,
+        bad.len()
     );
     Ok(())
 }

@@ -54,8 +54,12 @@ impl Sample {
             .map(|p| p.iter().map(|c| c.to_string_lossy().into_owned()).collect())
             .unwrap_or_default();
         Sample {
-            subject: log.subject.unwrap_or_else(|| dirs.first().cloned().unwrap_or_default()),
-            speed: log.speed.unwrap_or_else(|| dirs.get(1).cloned().unwrap_or_default()),
+            subject: log
+                .subject
+                .unwrap_or_else(|| dirs.first().cloned().unwrap_or_default()),
+            speed: log
+                .speed
+                .unwrap_or_else(|| dirs.get(1).cloned().unwrap_or_default()),
             class: log.class,
             gesture: log.gesture,
         }
@@ -124,8 +128,11 @@ pub fn evaluate(samples: &[Sample], cfg: &EvalConfig) -> EvalReport {
                     group(samples, |s| (s.subject.as_str(), s.speed.as_str()));
                 for members in groups.values() {
                     let picked = pick(samples, members, k, &mut rng);
-                    let candidates: Vec<usize> =
-                        members.iter().copied().filter(|i| !picked.contains(i)).collect();
+                    let candidates: Vec<usize> = members
+                        .iter()
+                        .copied()
+                        .filter(|i| !picked.contains(i))
+                        .collect();
                     tally.run(samples, &picked, &candidates, cfg);
                 }
             }
@@ -166,7 +173,10 @@ pub fn evaluate(samples: &[Sample], cfg: &EvalConfig) -> EvalReport {
     }
 }
 
-fn group<'a, K: Ord>(samples: &'a [Sample], key: impl Fn(&'a Sample) -> K) -> BTreeMap<K, Vec<usize>> {
+fn group<'a, K: Ord>(
+    samples: &'a [Sample],
+    key: impl Fn(&'a Sample) -> K,
+) -> BTreeMap<K, Vec<usize>> {
     let mut m: BTreeMap<K, Vec<usize>> = BTreeMap::new();
     for (i, s) in samples.iter().enumerate() {
         m.entry(key(s)).or_default().push(i);
@@ -175,7 +185,12 @@ fn group<'a, K: Ord>(samples: &'a [Sample], key: impl Fn(&'a Sample) -> K) -> BT
 }
 
 /// `k` random members of every class among `members` (all of them when a class has fewer).
-fn pick(samples: &[Sample], members: &[usize], k: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
+fn pick(
+    samples: &[Sample],
+    members: &[usize],
+    k: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<usize> {
     let by_class: BTreeMap<&str, Vec<usize>> = {
         let mut m: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
         for &i in members {
@@ -186,7 +201,11 @@ fn pick(samples: &[Sample], members: &[usize], k: usize, rng: &mut rand_chacha::
     let mut out = Vec::new();
     for list in by_class.values() {
         let n = k.min(list.len());
-        out.extend(rand::seq::index::sample(rng, list.len(), n).into_iter().map(|j| list[j]));
+        out.extend(
+            rand::seq::index::sample(rng, list.len(), n)
+                .into_iter()
+                .map(|j| list[j]),
+        );
     }
     out
 }
@@ -202,7 +221,13 @@ struct Tally {
 }
 
 impl Tally {
-    fn run(&mut self, samples: &[Sample], templates: &[usize], candidates: &[usize], cfg: &EvalConfig) {
+    fn run(
+        &mut self,
+        samples: &[Sample],
+        templates: &[usize],
+        candidates: &[usize],
+        cfg: &EvalConfig,
+    ) {
         let set = TemplateSet::from_pairs(
             templates
                 .iter()
@@ -263,7 +288,10 @@ mod tests {
 
     #[test]
     fn user_dependent_counts_the_rest_as_candidates() {
-        let cfg = EvalConfig { repeat: 2, ..EvalConfig::default() };
+        let cfg = EvalConfig {
+            repeat: 2,
+            ..EvalConfig::default()
+        };
         let r = evaluate(&samples(), &cfg);
         // 4 (subject, speed) groups x (9 - 3 templates) x 2 repeats.
         assert_eq!(r.candidates, 4 * 6 * 2);
@@ -289,7 +317,14 @@ mod tests {
     fn a_seed_fixes_the_draws() {
         let s = samples();
         let members: Vec<usize> = (0..s.len()).collect();
-        let draw = |seed| pick(&s, &members, 2, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+        let draw = |seed| {
+            pick(
+                &s,
+                &members,
+                2,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            )
+        };
         assert_eq!(draw(1), draw(1));
         assert_eq!(draw(1).len(), 3 * 2);
         assert!((2..20).any(|seed| draw(seed) != draw(1)));

@@ -46,20 +46,46 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
         type_name: "symbols.handwriting",
         doc: "collects a tracked contact into gestures and classifies them against templates",
         params: vec![
-            ParamSpec::f64("lift_ms", 400.0, "lift time that ends a gesture (shorter lifts join strokes)")
-                .range(1.0, 60_000.0),
-            ParamSpec::str("templates", "", "directory of gesture XML templates; empty: the built-in alphabet")
-                .startup_only(),
-            ParamSpec::str("algorithm", "protractor", "protractor (stroke order matters) or pcloud (any order)")
-                .startup_only(),
-            ParamSpec::str("rotation", "sensitive", "sensitive (letters, +-20 deg) or invariant (as $1)")
-                .startup_only(),
-            ParamSpec::f64("min_score", 0.0, "matches scoring below this are published as class -1")
-                .range(0.0, 1.0),
-            ParamSpec::i64("min_points", 5, "gestures with fewer points are rejected").range(2.0, 1e6),
-            ParamSpec::f64("min_move", 0.0, "samples closer than this to the last kept point are dropped (jitter)")
-                .range(0.0, 1e6),
-            ParamSpec::f64("touch_threshold", 0.5, "touching counts as down above this").range(-1e9, 1e9),
+            ParamSpec::f64(
+                "lift_ms",
+                400.0,
+                "lift time that ends a gesture (shorter lifts join strokes)",
+            )
+            .range(1.0, 60_000.0),
+            ParamSpec::str(
+                "templates",
+                "",
+                "directory of gesture XML templates; empty: the built-in alphabet",
+            )
+            .startup_only(),
+            ParamSpec::str(
+                "algorithm",
+                "protractor",
+                "protractor (stroke order matters) or pcloud (any order)",
+            )
+            .startup_only(),
+            ParamSpec::str(
+                "rotation",
+                "sensitive",
+                "sensitive (letters, +-20 deg) or invariant (as $1)",
+            )
+            .startup_only(),
+            ParamSpec::f64(
+                "min_score",
+                0.0,
+                "matches scoring below this are published as class -1",
+            )
+            .range(0.0, 1.0),
+            ParamSpec::i64("min_points", 5, "gestures with fewer points are rejected")
+                .range(2.0, 1e6),
+            ParamSpec::f64(
+                "min_move",
+                0.0,
+                "samples closer than this to the last kept point are dropped (jitter)",
+            )
+            .range(0.0, 1e6),
+            ParamSpec::f64("touch_threshold", 0.5, "touching counts as down above this")
+                .range(-1e9, 1e9),
         ],
         build: |p| Ok(Box::new(Handwriting::new(p)?)),
     })
@@ -79,12 +105,20 @@ pub struct Handwriting {
 
 impl Handwriting {
     fn new(p: &ParamSet) -> Result<Handwriting, BuildError> {
-        let algorithm = Algorithm::parse(p.str("algorithm")?)
-            .ok_or_else(|| BuildError::Invalid(format!("algorithm '{}' is not protractor or pcloud", p.str("algorithm").unwrap_or(""))))?;
+        let algorithm = Algorithm::parse(p.str("algorithm")?).ok_or_else(|| {
+            BuildError::Invalid(format!(
+                "algorithm '{}' is not protractor or pcloud",
+                p.str("algorithm").unwrap_or("")
+            ))
+        })?;
         let options = match p.str("rotation")? {
             "sensitive" => Options::SENSITIVE,
             "invariant" => Options::INVARIANT,
-            other => return Err(BuildError::Invalid(format!("rotation '{other}' is not sensitive or invariant"))),
+            other => {
+                return Err(BuildError::Invalid(format!(
+                    "rotation '{other}' is not sensitive or invariant"
+                )));
+            }
         };
         let dir = p.str("templates")?;
         let set = if dir.is_empty() {
@@ -93,10 +127,15 @@ impl Handwriting {
             let (set, bad) = xml::read_template_set(Path::new(dir))
                 .map_err(|e| BuildError::Invalid(format!("templates '{dir}': {e}")))?;
             if let Some(e) = bad.first() {
-                return Err(BuildError::Invalid(format!("{} bad template file(s), first: {e}", bad.len())));
+                return Err(BuildError::Invalid(format!(
+                    "{} bad template file(s), first: {e}",
+                    bad.len()
+                )));
             }
             if set.is_empty() {
-                return Err(BuildError::Invalid(format!("templates '{dir}': no gesture files")));
+                return Err(BuildError::Invalid(format!(
+                    "templates '{dir}': no gesture files"
+                )));
             }
             set
         };
@@ -133,13 +172,16 @@ impl Module for Handwriting {
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(["x", "y", "pressure", "touching"]))
-            .sensor_out(EdgeSpec::new(["class_id", "score", "seq", "points", "strokes"]))
+            .sensor_out(EdgeSpec::new([
+                "class_id", "score", "seq", "points", "strokes",
+            ]))
     }
 
     fn sense(&mut self, cycle: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
         let t_ms = cycle.now.as_secs_f64() * 1e3;
         let input = &io.sensor_in;
-        let touching = !input.is_stale(IN_TOUCHING) && input.get(IN_TOUCHING) > self.touch_threshold;
+        let touching =
+            !input.is_stale(IN_TOUCHING) && input.get(IN_TOUCHING) > self.touch_threshold;
         let (x, y) = (input.get(IN_X), input.get(IN_Y));
         if touching {
             // Drop jitter: a finger resting still must not grow the path.
@@ -153,7 +195,10 @@ impl Module for Handwriting {
         } else {
             self.last_kept = None;
         }
-        let Some(g) = self.segmenter.push(t_ms, x, y, input.get(IN_PRESSURE), touching) else {
+        let Some(g) = self
+            .segmenter
+            .push(t_ms, x, y, input.get(IN_PRESSURE), touching)
+        else {
             return Ok(());
         };
         let points: usize = g.iter().map(Vec::len).sum();
@@ -175,8 +220,14 @@ impl Module for Handwriting {
         Ok(())
     }
 
-    fn param_changed(&mut self, _name: &str, _value: &ParamValue, params: &ParamSet) -> Result<(), ModuleError> {
-        self.apply(params).map_err(|e| ModuleError::failed(e.to_string()))
+    fn param_changed(
+        &mut self,
+        _name: &str,
+        _value: &ParamValue,
+        params: &ParamSet,
+    ) -> Result<(), ModuleError> {
+        self.apply(params)
+            .map_err(|e| ModuleError::failed(e.to_string()))
     }
 }
 
@@ -189,12 +240,16 @@ mod tests {
     fn module(params: &[(&str, ParamValue)]) -> Box<dyn Module> {
         let mut r = Registry::new();
         register(&mut r).unwrap_or_else(|e| panic!("{e}"));
-        let specs = r.get("symbols.handwriting").map(|d| d.params.clone()).unwrap_or_default();
+        let specs = r
+            .get("symbols.handwriting")
+            .map(|d| d.params.clone())
+            .unwrap_or_default();
         let mut p = ParamSet::defaults(&specs);
         for (k, v) in params {
             p.set(k, v.clone()).unwrap_or_else(|e| panic!("{e}"));
         }
-        r.build("symbols.handwriting", &p).unwrap_or_else(|e| panic!("{e}"))
+        r.build("symbols.handwriting", &p)
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// Plays samples (x, y, touching) at 1 ms cycles; returns sensor_out after every cycle
@@ -207,7 +262,11 @@ mod tests {
         for (i, &(x, y, t)) in samples.iter().enumerate() {
             let input = [x, y, 0.7, if t { 1.0 } else { 0.0 }];
             let before = out[OUT_SEQ];
-            let cycle = Cycle { count: i as u64, now: Duration::from_millis(i as u64), period: Duration::from_millis(1) };
+            let cycle = Cycle {
+                count: i as u64,
+                now: Duration::from_millis(i as u64),
+                period: Duration::from_millis(1),
+            };
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(&input, &stale),
                 control_in: EdgeIn::new(&control, &[]),
@@ -223,7 +282,10 @@ mod tests {
 
     fn trace(class: &str, lift: usize) -> Vec<(f64, f64, bool)> {
         let g = builtin::gesture(class).unwrap_or_default();
-        let path: Vec<crate::geometry::V2> = g[0].iter().map(|p| crate::geometry::V2::new(p.x / 20.0, p.y / 20.0)).collect();
+        let path: Vec<crate::geometry::V2> = g[0]
+            .iter()
+            .map(|p| crate::geometry::V2::new(p.x / 20.0, p.y / 20.0))
+            .collect();
         let pts = crate::geometry::resample(&path, 150).unwrap_or_default();
         let mut s: Vec<(f64, f64, bool)> = pts.iter().map(|p| (p.x, p.y, true)).collect();
         s.extend(std::iter::repeat_n((0.0, 0.0, false), lift));
@@ -238,8 +300,14 @@ mod tests {
         samples.extend(trace("h", 500));
         let seen = play(m.as_mut(), &samples);
         assert_eq!(seen.len(), 2, "{seen:?}");
-        assert_eq!(seen[0][OUT_CLASS], set.class_id("z").map_or(-2.0, |i| i as f64));
-        assert_eq!(seen[1][OUT_CLASS], set.class_id("h").map_or(-2.0, |i| i as f64));
+        assert_eq!(
+            seen[0][OUT_CLASS],
+            set.class_id("z").map_or(-2.0, |i| i as f64)
+        );
+        assert_eq!(
+            seen[1][OUT_CLASS],
+            set.class_id("h").map_or(-2.0, |i| i as f64)
+        );
         assert_eq!(seen[1][OUT_SEQ], 2.0);
         assert_eq!(seen[0][OUT_POINTS], 150.0);
         assert!(seen[0][OUT_SCORE] > 0.9);
@@ -273,12 +341,17 @@ mod tests {
     fn bad_parameters_are_build_errors() {
         let mut r = Registry::new();
         register(&mut r).unwrap_or_else(|e| panic!("{e}"));
-        let specs = r.get("symbols.handwriting").map(|d| d.params.clone()).unwrap_or_default();
+        let specs = r
+            .get("symbols.handwriting")
+            .map(|d| d.params.clone())
+            .unwrap_or_default();
         let mut p = ParamSet::defaults(&specs);
-        p.set("algorithm", ParamValue::Str("neural".into())).unwrap_or_else(|e| panic!("{e}"));
+        p.set("algorithm", ParamValue::Str("neural".into()))
+            .unwrap_or_else(|e| panic!("{e}"));
         assert!(r.build("symbols.handwriting", &p).is_err());
         let mut p = ParamSet::defaults(&specs);
-        p.set("templates", ParamValue::Str("/nonexistent/dir".into())).unwrap_or_else(|e| panic!("{e}"));
+        p.set("templates", ParamValue::Str("/nonexistent/dir".into()))
+            .unwrap_or_else(|e| panic!("{e}"));
         assert!(r.build("symbols.handwriting", &p).is_err());
     }
 }

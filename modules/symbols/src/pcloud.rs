@@ -53,7 +53,10 @@ fn normalize(g: &Gesture, n: usize) -> Result<Vec<V2>, ClassifyError> {
         .collect();
     let count: usize = strokes.iter().map(Vec::len).sum();
     if count < 2 {
-        return Err(ClassifyError::TooFewPoints { points: count, min: 2 });
+        return Err(ClassifyError::TooFewPoints {
+            points: count,
+            min: 2,
+        });
     }
     let total: f64 = strokes.iter().map(|s| geometry::path_length(s)).sum();
     if total <= f64::EPSILON {
@@ -107,7 +110,8 @@ fn cloud_distance(a: &[V2], b: &[V2], start: usize, bound: f64, matched: &mut [b
         let mut index = 0;
         for (j, q) in b.iter().enumerate() {
             if !matched[j] {
-                let d = a[i].dist(*q);
+                // Squared distances find the nearest point; one root per match below.
+                let d = a[i].dist2(*q);
                 if d < min {
                     min = d;
                     index = j;
@@ -116,7 +120,7 @@ fn cloud_distance(a: &[V2], b: &[V2], start: usize, bound: f64, matched: &mut [b
         }
         matched[index] = true;
         let weight = 1.0 - k as f64 / n as f64;
-        sum += weight * min;
+        sum += weight * min.sqrt();
         if sum >= bound {
             return sum;
         }
@@ -183,8 +187,14 @@ mod tests {
     #[test]
     fn stroke_order_and_direction_do_not_matter() {
         let set = TemplateSet::from_pairs([
-            ("x", g(&[&[(0.0, 0.0), (1.0, 1.0)], &[(1.0, 0.0), (0.0, 1.0)]])),
-            ("t", g(&[&[(0.0, 0.0), (1.0, 0.0)], &[(0.5, 0.0), (0.5, 1.0)]])),
+            (
+                "x",
+                g(&[&[(0.0, 0.0), (1.0, 1.0)], &[(1.0, 0.0), (0.0, 1.0)]]),
+            ),
+            (
+                "t",
+                g(&[&[(0.0, 0.0), (1.0, 0.0)], &[(0.5, 0.0), (0.5, 1.0)]]),
+            ),
         ]);
         let r = PointCloud::new(&set);
         let reversed = g(&[&[(0.0, 1.0), (1.0, 0.0)], &[(1.0, 1.0), (0.0, 0.0)]]);
@@ -202,12 +212,21 @@ mod tests {
         let pts = normalize(&two, 32).unwrap_or_default();
         assert_eq!(pts.len(), 32);
         // No point lies on the pen-up jump between the strokes (y = 0.5 after centring: 0).
-        assert!(pts.iter().all(|p| (p.y.abs() - 0.5).abs() < 1e-9), "{pts:?}");
+        assert!(
+            pts.iter().all(|p| (p.y.abs() - 0.5).abs() < 1e-9),
+            "{pts:?}"
+        );
     }
 
     #[test]
     fn taps_are_errors() {
-        let r = PointCloud::new(&TemplateSet::from_pairs([("l", g(&[&[(0.0, 0.0), (0.0, 1.0)]]))]));
-        assert_eq!(r.classify(&g(&[&[(2.0, 2.0)], &[(2.0, 2.0)]])), Err(ClassifyError::NoExtent));
+        let r = PointCloud::new(&TemplateSet::from_pairs([(
+            "l",
+            g(&[&[(0.0, 0.0), (0.0, 1.0)]]),
+        )]));
+        assert_eq!(
+            r.classify(&g(&[&[(2.0, 2.0)], &[(2.0, 2.0)]])),
+            Err(ClassifyError::NoExtent)
+        );
     }
 }

@@ -88,7 +88,11 @@ fn preprocess(g: &Gesture, options: Options, n: usize) -> Result<Shape, Classify
 }
 
 fn vectorize(pts: &[V2]) -> Result<Shape, ClassifyError> {
-    let norm = pts.iter().map(|p| p.x * p.x + p.y * p.y).sum::<f64>().sqrt();
+    let norm = pts
+        .iter()
+        .map(|p| p.x * p.x + p.y * p.y)
+        .sum::<f64>()
+        .sqrt();
     if norm <= f64::EPSILON {
         return Err(ClassifyError::NoExtent);
     }
@@ -239,9 +243,15 @@ mod tests {
     fn orientation_separates_line_and_slash_when_sensitive() {
         let r = Protractor::new(&set(), Options::SENSITIVE);
         let m = r.classify(&stroke(&[(5.0, 0.0), (5.2, 10.0)]));
-        assert_eq!(m.map(|m| r.classes()[m.class_id].clone()), Ok("line".to_string()));
+        assert_eq!(
+            m.map(|m| r.classes()[m.class_id].clone()),
+            Ok("line".to_string())
+        );
         let m = r.classify(&stroke(&[(10.0, 0.0), (0.5, 10.0)]));
-        assert_eq!(m.map(|m| r.classes()[m.class_id].clone()), Ok("slash".to_string()));
+        assert_eq!(
+            m.map(|m| r.classes()[m.class_id].clone()),
+            Ok("slash".to_string())
+        );
     }
 
     #[test]
@@ -271,7 +281,11 @@ mod tests {
             let th = max * k as f64 / 300.0;
             let mut rotated: Vec<V2> = c.v.chunks_exact(2).map(|p| V2::new(p[0], p[1])).collect();
             geometry::rotate(&mut rotated, th);
-            let s: f64 = t.v.chunks_exact(2).zip(&rotated).map(|(a, b)| a[0] * b.x + a[1] * b.y).sum();
+            let s: f64 =
+                t.v.chunks_exact(2)
+                    .zip(&rotated)
+                    .map(|(a, b)| a[0] * b.x + a[1] * b.y)
+                    .sum();
             brute = brute.max(s);
         }
         assert!((got - brute).abs() < 1e-4, "{got} vs {brute}");
@@ -280,9 +294,18 @@ mod tests {
     #[test]
     fn taps_and_empty_input_are_errors() {
         let r = Protractor::new(&set(), Options::SENSITIVE);
-        assert_eq!(r.classify(&vec![]), Err(ClassifyError::TooFewPoints { points: 0, min: 2 }));
-        assert_eq!(r.classify(&stroke(&[(1.0, 1.0), (1.0, 1.0)])), Err(ClassifyError::NoExtent));
+        assert_eq!(
+            r.classify(&vec![]),
+            Err(ClassifyError::TooFewPoints { points: 0, min: 2 })
+        );
+        assert_eq!(
+            r.classify(&stroke(&[(1.0, 1.0), (1.0, 1.0)])),
+            Err(ClassifyError::NoExtent)
+        );
         let empty = Protractor::new(&TemplateSet::new(), Options::SENSITIVE);
-        assert_eq!(empty.classify(&stroke(&[(0.0, 0.0), (1.0, 1.0)])), Err(ClassifyError::NoTemplates));
+        assert_eq!(
+            empty.classify(&stroke(&[(0.0, 0.0), (1.0, 1.0)])),
+            Err(ClassifyError::NoTemplates)
+        );
     }
 }

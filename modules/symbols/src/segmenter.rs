@@ -28,7 +28,14 @@ impl Segmenter {
 
     /// Feeds one sample; returns the finished gesture when the lift time has just run out.
     /// Samples with a non-finite position are ignored (a sensor glitch, not a point).
-    pub fn push(&mut self, t_ms: f64, x: f64, y: f64, pressure: f64, touching: bool) -> Option<Gesture> {
+    pub fn push(
+        &mut self,
+        t_ms: f64,
+        x: f64,
+        y: f64,
+        pressure: f64,
+        touching: bool,
+    ) -> Option<Gesture> {
         if touching && x.is_finite() && y.is_finite() {
             if !self.touching || self.gesture.is_empty() {
                 self.gesture.push(Vec::new());

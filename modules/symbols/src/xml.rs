@@ -68,7 +68,10 @@ pub fn read_file(path: &Path) -> Result<GestureLog, XmlError> {
 }
 
 fn line_of(bytes: &[u8], pos: usize) -> usize {
-    1 + bytes[..pos.min(bytes.len())].iter().filter(|b| **b == b'\n').count()
+    1 + bytes[..pos.min(bytes.len())]
+        .iter()
+        .filter(|b| **b == b'\n')
+        .count()
 }
 
 /// Parses gesture XML; the error carries the 1-based line.
@@ -83,7 +86,10 @@ pub fn parse(text: &str) -> Result<GestureLog, (usize, String)> {
             (line_of(text.as_bytes(), at), e.to_string())
         })?;
         // The reader stands just past the tag it returned: its last byte is on the tag's line.
-        let line = line_of(text.as_bytes(), (reader.buffer_position() as usize).saturating_sub(1));
+        let line = line_of(
+            text.as_bytes(),
+            (reader.buffer_position() as usize).saturating_sub(1),
+        );
         match event {
             Event::Start(e) => st.start(&e, true).map_err(|m| (line, m))?,
             Event::Empty(e) => st.start(&e, false).map_err(|m| (line, m))?,
@@ -101,7 +107,9 @@ pub fn parse(text: &str) -> Result<GestureLog, (usize, String)> {
         }
     }
     let end = line_of(text.as_bytes(), text.len());
-    let log = st.log.ok_or_else(|| (end, "no <Gesture> element".to_string()))?;
+    let log = st
+        .log
+        .ok_or_else(|| (end, "no <Gesture> element".to_string()))?;
     if !st.closed {
         return Err((end, "<Gesture> is not closed".to_string()));
     }
@@ -229,7 +237,11 @@ pub fn to_xml(name: &str, subject: Option<&str>, speed: Option<&str>, g: &Gestur
         }
         for p in stroke {
             let indent = if multi { "    " } else { "  " };
-            let _ = write!(s, "{indent}<Point X=\"{}\" Y=\"{}\" T=\"{}\"", p.x, p.y, p.t_ms);
+            let _ = write!(
+                s,
+                "{indent}<Point X=\"{}\" Y=\"{}\" T=\"{}\"",
+                p.x, p.y, p.t_ms
+            );
             if let Some(pr) = p.pressure {
                 let _ = write!(s, " Pressure=\"{pr}\"");
             }
@@ -252,10 +264,7 @@ pub fn xml_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
             let p = entry?.path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
-            {
+            } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
                 out.push(p);
             }
         }
@@ -288,7 +297,11 @@ pub fn read_dir(dir: &Path) -> std::io::Result<DirContents> {
 /// A template set from every gesture file below `dir`, with the files that failed to load.
 pub fn read_template_set(dir: &Path) -> std::io::Result<(crate::TemplateSet, Vec<XmlError>)> {
     let d = read_dir(dir)?;
-    let set = crate::TemplateSet::from_pairs(d.gestures.into_iter().map(|(_, log)| (log.class, log.gesture)));
+    let set = crate::TemplateSet::from_pairs(
+        d.gestures
+            .into_iter()
+            .map(|(_, log)| (log.class, log.gesture)),
+    );
     Ok((set, d.skipped))
 }
 
@@ -314,7 +327,15 @@ mod tests {
         assert_eq!(log.subject.as_deref(), Some("11"));
         assert_eq!(log.speed.as_deref(), Some("slow"));
         assert_eq!(log.gesture.len(), 1);
-        assert_eq!(log.gesture[0][1], Point { x: 98.0, y: 204.0, t_ms: 268257290.0, pressure: None });
+        assert_eq!(
+            log.gesture[0][1],
+            Point {
+                x: 98.0,
+                y: 204.0,
+                t_ms: 268257290.0,
+                pressure: None
+            }
+        );
     }
 
     #[test]

@@ -12,7 +12,10 @@ use mca_tactile::*;
 
 /// Frames of a prismatic5 gesture on `g`; `scale` enlarges positions and finger blobs alike.
 fn frames(g: Geometry, scale: f64) -> Vec<Frame> {
-    let v = Variation { scale, ..Variation::default() };
+    let v = Variation {
+        scale,
+        ..Variation::default()
+    };
     let mut script = gesture(SymbolKind::Prismatic5, &v, &g);
     for f in &mut script.fingers {
         for k in &mut f.keys {
@@ -20,25 +23,49 @@ fn frames(g: Geometry, scale: f64) -> Vec<Frame> {
             k.sigma_minor *= scale;
         }
     }
-    let mut sim = SimulatedDsamod6::new(SimConfig { geometry: g, ..SimConfig::default() }, script, false);
-    (5..35).map(|i| sim.render(f64::from(i) * 0.02).clone()).collect()
+    let mut sim = SimulatedDsamod6::new(
+        SimConfig {
+            geometry: g,
+            ..SimConfig::default()
+        },
+        script,
+        false,
+    );
+    (5..35)
+        .map(|i| sim.render(f64::from(i) * 0.02).clone())
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
     let cases = [
         ("12x16", Geometry::DSAMOD6, 1.0),
-        ("41x72", Geometry { rows: 41, cols: 72, pitch_mm: 2.0, max_value: 4095.0 }, 3.0),
+        (
+            "41x72",
+            Geometry {
+                rows: 41,
+                cols: 72,
+                pitch_mm: 2.0,
+                max_value: 4095.0,
+            },
+            3.0,
+        ),
     ];
     for (name, g, scale) in cases {
         let frames = frames(g, scale);
         let found = contacts(&frames[10], &ImageParams::default()).len();
-        assert_eq!(found, 5, "{name}: the benchmark frames must hold five contacts");
+        assert_eq!(
+            found, 5,
+            "{name}: the benchmark frames must hold five contacts"
+        );
         let mut pipeline = Pipeline::new(g, PipelineParams::default());
         let mut i = 0;
         c.bench_function(&format!("frame_path/{name}"), |b| {
             b.iter(|| {
                 i = (i + 1) % frames.len();
-                let reading = Reading { t: i as f64 * 0.02, sample: Sample::Frame(&frames[i]) };
+                let reading = Reading {
+                    t: i as f64 * 0.02,
+                    sample: Sample::Frame(&frames[i]),
+                };
                 std::hint::black_box(pipeline.track(&reading).len())
             })
         });

@@ -441,3 +441,74 @@ fn symbol_features(paths: &[Path], pf: &[PathFeatures]) -> SymbolFeatures {
         y: c0.1,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::PathPoint;
+
+    fn path(id: u32, t0: f64, from: (f64, f64), to: (f64, f64)) -> Path {
+        let points = (0..=10)
+            .map(|i| {
+                let s = f64::from(i) / 10.0;
+                PathPoint {
+                    t: t0 + s,
+                    x: from.0 + (to.0 - from.0) * s,
+                    y: from.1 + (to.1 - from.1) * s,
+                    pressure: 0.5,
+                    size: 10.0,
+                }
+            })
+            .collect();
+        Path { id, points }
+    }
+
+    #[test]
+    fn table_4_1_functions() {
+        let p = StrokeParams::default();
+        let a = path(1, 0.0, (0.0, 0.0), (30.0, 0.0));
+        let b = path(2, 0.1, (0.0, 20.0), (30.0, 20.0));
+        let c = path(3, 0.5, (60.0, 20.0), (30.0, 20.0));
+        let all = [a.clone(), b.clone(), c.clone()];
+        assert!(is_line_segment(&a, 8.0));
+        assert!(!is_curve(&a, &p, 1.5));
+        assert!(all_at_same_time(&all[..2], 0.2));
+        assert!(!all_at_same_time(&all, 0.2));
+        assert_eq!(get_same_start_time_paths(&all, 0.2), vec![0, 1]);
+        assert_eq!(get_same_end_time_paths(&all, 0.2), vec![2]);
+        assert_eq!(get_same_time_paths(&all, 0.2), vec![0, 1]);
+        let f: Vec<PathFeatures> = all.iter().map(|x| features(x, &p)).collect();
+        let tol = 0.3;
+        assert_eq!(
+            get_relative_direction(&f[0], &f[1], tol),
+            RelativeDirection::Same
+        );
+        assert_eq!(
+            get_relative_direction(&f[0], &f[2], tol),
+            RelativeDirection::Opposite
+        );
+        assert_eq!(get_number_of_one_direction(&f, 0, tol), 2);
+        // b and c close in on each other; a and b keep their distance.
+        assert!(is_smaller(&[b.clone(), c.clone()], 0.2));
+        assert!(!is_smaller(&[a.clone(), b.clone()], 0.2) && !is_bigger(&[a.clone(), b], 0.2));
+        assert!(is_on_line(
+            &[a.clone(), c.clone(), path(4, 0.0, (30.0, 25.0), (0.0, 0.0))],
+            25.0
+        ));
+        assert!(!is_on_line(
+            &[a, c, path(4, 0.0, (30.0, 25.0), (0.0, 0.0))],
+            5.0
+        ));
+        assert_eq!(get_pattern(&all[0], &p), Turn::Line);
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for k in SymbolKind::GESTURES
+            .into_iter()
+            .chain([SymbolKind::Unknown, SymbolKind::SingleStroke])
+        {
+            assert_eq!(SymbolKind::from_name(k.name()), Some(k));
+        }
+    }
+}

@@ -55,12 +55,24 @@ const UNSET: u32 = u32::MAX;
 const DAM: u32 = u32::MAX - 1;
 /// Pixels below a dam only: water does not spread from dams (thesis), so they join no region.
 const SHADOW: u32 = u32::MAX - 2;
+/// The frame of the padded label grid, so neighbour lookups need no bounds checks.
+const BORDER: u32 = u32::MAX - 3;
+/// Marks a pixel while its plateau is being explored.
+const VISIT: u32 = u32::MAX - 4;
 const MAX_SHARED: usize = 8;
+
+/// True for labels that are region ids.
+#[inline]
+fn is_region(label: u32) -> bool {
+    label < VISIT
+}
 
 /// A boundary pixel and the regions it borders.
 #[derive(Clone, Copy)]
 struct Dam {
-    pixel: usize,
+    row: u16,
+    col: u16,
+    value: f64,
     regions: [u32; MAX_SHARED],
     count: usize,
 }
@@ -152,13 +164,17 @@ impl Region {
 /// lower neighbours) is one maximum placed at its mean position.
 #[derive(Default)]
 pub struct ContactExtractor {
-    order: Vec<u32>,
+    /// Pixels above the threshold: (descending-value key, padded index, row, column).
+    keyed: Vec<(u64, u32, u16, u16)>,
+    scratch: Vec<(u64, u32, u16, u16)>,
+    /// Labels on a grid padded by one cell of [`BORDER`] all round.
     label: Vec<u32>,
-    decisions: Vec<(usize, u32, [u32; MAX_SHARED], usize)>,
+    width: usize,
+    decisions: Vec<(u32, u32, [u32; MAX_SHARED], usize)>,
     dams: Vec<Dam>,
     regions: Vec<Region>,
-    stack: Vec<usize>,
-    component: Vec<usize>,
+    stack: Vec<u32>,
+    component: Vec<u32>,
     contacts: Vec<Contact>,
 }
 
@@ -169,30 +185,56 @@ impl ContactExtractor {
 
     /// The contacts of `frame`, ordered by their maximum's position (row-major).
     pub fn process(&mut self, frame: &Frame, params: &ImageParams) -> &[Contact] {
-        let g = frame.geometry;
+        // Coordinates are kept as u16; larger grids than 65535 cells a side are cut off (the
+        // file readers refuse more than MAX_SIDE anyway).
+        let (rows, cols) = (
+            frame.geometry.rows.min(65535),
+            frame.geometry.cols.min(65535),
+        );
         let v = &frame.values;
+        let w = cols + 2;
+        self.width = w;
         self.label.clear();
-        self.label.resize(g.cells(), UNSET);
-        self.order.clear();
+        self.label.resize((rows + 2) * w, BORDER);
+        self.keyed.clear();
         self.dams.clear();
         self.regions.clear();
         self.contacts.clear();
-        self.order
-            .extend((0..g.cells() as u32).filter(|&i| v[i as usize] > params.threshold));
-        // Descending value, then row-major index: a total order, so the result is deterministic.
-        self.order
-            .sort_unstable_by(|&a, &b| v[b as usize].total_cmp(&v[a as usize]).then(a.cmp(&b)));
+        let mut integral = true;
+        for r in 0..rows.min(v.len() / frame.geometry.cols.max(1)) {
+            let base = (r + 1) * w + 1;
+            self.label[base..base + cols].fill(UNSET);
+            let row = &v[r * frame.geometry.cols..r * frame.geometry.cols + cols];
+            for (c, &value) in row.iter().enumerate() {
+                // Values above a threshold >= 0 are positive, so their IEEE bits order like
+                // the values and one integer key sorts much faster than comparing floats.
+                if value > params.threshold {
+                    integral &= value <= 65535.0 && value.fract() == 0.0;
+                    let key = u64::MAX - value.max(0.0).to_bits();
+                    self.keyed
+                        .push((key, (base + c) as u32, r as u16, c as u16));
+                }
+            }
+        }
+        // Descending value, then row-major position: a total order, so the result is
+        // deterministic. Sensors deliver integer counts, for which a stable radix sort on the
+        // scan (row-major) order gives the same order at a fraction of the cost.
+        if integral {
+            radix_sort_descending(&mut self.keyed, &mut self.scratch);
+        } else {
+            self.keyed.sort_unstable();
+        }
         let mut start = 0;
-        while start < self.order.len() {
-            let level = v[self.order[start] as usize];
+        while start < self.keyed.len() {
+            let key = self.keyed[start].0;
             let mut end = start + 1;
-            while end < self.order.len() && v[self.order[end] as usize] == level {
+            while end < self.keyed.len() && self.keyed[end].0 == key {
                 end += 1;
             }
-            self.flood_level(frame, start, end, level);
+            self.flood_level(frame, start, end, f64::from_bits(u64::MAX - key));
             start = end;
         }
-        self.accumulate(frame);
+        self.accumulate();
         // Regions were numbered by decreasing peak; report them in image order instead.
         self.regions.sort_unstable_by_key(|r| r.first);
         self.contacts
@@ -200,83 +242,108 @@ impl ContactExtractor {
         &self.contacts
     }
 
-    /// Decides every pixel of one value level, `order[start..end]`.
+    /// The neighbour offsets on the padded grid.
+    #[inline]
+    fn offsets(&self) -> [isize; 8] {
+        let w = self.width as isize;
+        [-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1]
+    }
+
+    /// Decides every pixel of one value level, `keyed[start..end]`.
     fn flood_level(&mut self, frame: &Frame, start: usize, end: usize, level: f64) {
-        let (rows, cols) = (frame.geometry.rows, frame.geometry.cols);
+        let offsets = self.offsets();
         loop {
             self.decisions.clear();
             for k in start..end {
-                let p = self.order[k] as usize;
-                if self.label[p] != UNSET {
+                let q = self.keyed[k].1 as usize;
+                if self.label[q] != UNSET {
                     continue;
                 }
                 let mut found = [0u32; MAX_SHARED];
                 let mut n = 0;
-                for q in neighbours(p, rows, cols) {
-                    let l = self.label[q];
-                    if l < SHADOW && !found[..n].contains(&l) && n < MAX_SHARED {
+                for off in offsets {
+                    let l = self.label[q.wrapping_add_signed(off)];
+                    if is_region(l) && !found[..n].contains(&l) && n < MAX_SHARED {
                         found[n] = l;
                         n += 1;
                     }
                 }
                 match n {
                     0 => {}
-                    1 => self.decisions.push((p, found[0], found, 1)),
-                    _ => self.decisions.push((p, DAM, found, n)),
+                    1 => self.decisions.push((q as u32, found[0], found, 1)),
+                    _ => self.decisions.push((q as u32, DAM, found, n)),
                 }
             }
             if self.decisions.is_empty() {
                 break;
             }
-            for &(p, l, regions, count) in &self.decisions {
-                self.label[p] = l;
+            let all_decided = self.decisions.len() == end - start;
+            for &(q, l, regions, count) in &self.decisions {
+                self.label[q as usize] = l;
                 if l == DAM {
+                    let (r, c) = (q as usize / self.width - 1, q as usize % self.width - 1);
                     self.dams.push(Dam {
-                        pixel: p,
+                        row: r as u16,
+                        col: c as u16,
+                        value: level,
                         regions,
                         count,
                     });
                 }
             }
+            // Another round only matters when undecided pixels may now touch decided ones.
+            if all_decided {
+                break;
+            }
         }
         // What is left of this level touches no region: a new maximum (plateau) unless a
         // higher pixel, which can only be a dam or shadow, is next to it.
+        let w = self.width;
+        let stride = frame.geometry.cols;
+        let value = |q: usize| frame.values[(q / w - 1) * stride + q % w - 1];
         for k in start..end {
-            let p = self.order[k] as usize;
-            if self.label[p] != UNSET {
+            let q = self.keyed[k].1;
+            if self.label[q as usize] != UNSET {
                 continue;
             }
             self.component.clear();
             self.stack.clear();
-            self.stack.push(p);
-            self.label[p] = SHADOW;
+            self.stack.push(q);
+            self.label[q as usize] = VISIT;
             let mut is_max = true;
-            while let Some(c) = self.stack.pop() {
-                self.component.push(c);
-                for q in neighbours(c, rows, cols) {
-                    let vq = frame.values[q];
-                    if vq > level {
+            while let Some(p) = self.stack.pop() {
+                self.component.push(p);
+                for off in offsets {
+                    let n = (p as usize).wrapping_add_signed(off);
+                    let l = self.label[n];
+                    if l == BORDER || l == VISIT {
+                        continue;
+                    }
+                    let vn = value(n);
+                    if vn > level {
                         is_max = false;
-                    } else if vq == level && self.label[q] == UNSET {
-                        self.label[q] = SHADOW;
-                        self.stack.push(q);
+                    } else if vn == level && l == UNSET {
+                        self.label[n] = VISIT;
+                        self.stack.push(n as u32);
                     }
                 }
             }
+            let id = self.regions.len() as u32;
+            let mark = if is_max { id } else { SHADOW };
+            let (mut sr, mut sc, mut first) = (0.0, 0.0, usize::MAX);
+            for &p in &self.component {
+                self.label[p as usize] = mark;
+                let (r, c) = (p as usize / w - 1, p as usize % w - 1);
+                sr += r as f64;
+                sc += c as f64;
+                first = first.min(r * stride + c);
+            }
             if is_max {
-                let id = self.regions.len() as u32;
                 let n = self.component.len() as f64;
-                let (mut sx, mut sy) = (0.0, 0.0);
-                let first = self.component.iter().copied().min().unwrap_or(p);
-                for &c in &self.component {
-                    self.label[c] = id;
-                    sx += (c % cols) as f64;
-                    sy += (c / cols) as f64;
-                }
                 self.regions.push(Region {
                     peak: level,
-                    mx: sx / n,
-                    my: sy / n,
+                    mx: sc / n,
+                    my: sr / n,
                     first,
                     ..Region::default()
                 });
@@ -285,20 +352,16 @@ impl ContactExtractor {
     }
 
     /// Moments of every region, dams shared by eq. 4.1.
-    fn accumulate(&mut self, frame: &Frame) {
-        let cols = frame.geometry.cols;
-        for &p in &self.order {
-            let p = p as usize;
-            let l = self.label[p];
-            if l < SHADOW {
-                let (x, y) = ((p % cols) as f64, (p / cols) as f64);
-                self.regions[l as usize].add(x, y, frame.values[p], 1.0);
+    fn accumulate(&mut self) {
+        for &(key, q, r, c) in &self.keyed {
+            let l = self.label[q as usize];
+            if is_region(l) {
+                let value = f64::from_bits(u64::MAX - key);
+                self.regions[l as usize].add(f64::from(c), f64::from(r), value, 1.0);
             }
         }
         for dam in &self.dams {
-            let p = dam.pixel;
-            let (x, y) = ((p % cols) as f64, (p / cols) as f64);
-            let f = frame.values[p];
+            let (x, y) = (f64::from(dam.col), f64::from(dam.row));
             let weight = |r: &Region| r.peak / ((x - r.mx).powi(2) + (y - r.my).powi(2));
             let total: f64 = dam.regions[..dam.count]
                 .iter()
@@ -306,31 +369,35 @@ impl ContactExtractor {
                 .sum();
             for &r in &dam.regions[..dam.count] {
                 let share = weight(&self.regions[r as usize]) / total;
-                self.regions[r as usize].add(x, y, f * share, share);
+                self.regions[r as usize].add(x, y, dam.value * share, share);
             }
         }
     }
 }
 
-/// The up to 8 neighbours of cell `p` in a `rows` x `cols` grid.
-#[inline]
-fn neighbours(p: usize, rows: usize, cols: usize) -> impl Iterator<Item = usize> {
-    let (r, c) = ((p / cols) as isize, (p % cols) as isize);
-    const D: [(isize, isize); 8] = [
-        (-1, -1),
-        (-1, 0),
-        (-1, 1),
-        (0, -1),
-        (0, 1),
-        (1, -1),
-        (1, 0),
-        (1, 1),
-    ];
-    D.into_iter().filter_map(move |(dr, dc)| {
-        let (nr, nc) = (r + dr, c + dc);
-        (nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols)
-            .then(|| nr as usize * cols + nc as usize)
-    })
+/// Sorts by descending value, stably, for integer values in [0, 65535] encoded as in the key.
+fn radix_sort_descending(
+    items: &mut Vec<(u64, u32, u16, u16)>,
+    scratch: &mut Vec<(u64, u32, u16, u16)>,
+) {
+    let digit = |item: &(u64, u32, u16, u16)| 65535 - f64::from_bits(u64::MAX - item.0) as u16;
+    for shift in [0u32, 8] {
+        let mut count = [0usize; 257];
+        for it in items.iter() {
+            count[((digit(it) >> shift) & 0xff) as usize + 1] += 1;
+        }
+        for i in 1..257 {
+            count[i] += count[i - 1];
+        }
+        scratch.clear();
+        scratch.resize(items.len(), (0, 0, 0, 0));
+        for it in items.iter() {
+            let d = ((digit(it) >> shift) & 0xff) as usize;
+            scratch[count[d]] = *it;
+            count[d] += 1;
+        }
+        std::mem::swap(items, scratch);
+    }
 }
 
 /// Convenience for one frame: the contacts of `frame` with `params`.
@@ -409,6 +476,20 @@ mod tests {
     }
 
     proptest! {
+        /// The radix path (integer values) orders exactly like the comparison sort.
+        #[test]
+        fn radix_and_comparison_sorts_agree(cells in proptest::collection::vec(0u16..4096, 1..300)) {
+            let mut a: Vec<(u64, u32, u16, u16)> = cells
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (u64::MAX - f64::from(c).to_bits(), i as u32, 0, 0))
+                .collect();
+            let mut b = a.clone();
+            a.sort_unstable();
+            radix_sort_descending(&mut b, &mut Vec::new());
+            prop_assert_eq!(a, b);
+        }
+
         /// Every pixel above the threshold is counted exactly once across regions (dams by
         /// their shares, shadows not at all), and results do not depend on reuse.
         #[test]

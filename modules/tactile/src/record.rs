@@ -13,6 +13,8 @@ use crate::frame::{Frame, FrameParseError, Geometry, parse_row};
 use crate::source::SourceError;
 
 const MAGIC: &[u8; 8] = b"MCATACT1";
+/// The largest grid side the readers accept (the largest known skins have a few hundred).
+pub const MAX_SIDE: usize = 4096;
 
 /// Frames with time stamps (seconds), all of one geometry.
 #[derive(Debug, Clone, PartialEq)]
@@ -160,6 +162,12 @@ impl Recording {
             return Err((text.lines().count().max(1), "no frames found".to_string()));
         };
         let rows = frames.first().map_or(0, |f| f.1);
+        if rows > MAX_SIDE || cols > MAX_SIDE {
+            return Err((
+                1,
+                format!("{rows} x {cols} cells, at most {MAX_SIDE} a side"),
+            ));
+        }
         if let Some((_, r, _, line)) = frames.iter().find(|f| f.1 != rows) {
             return Err((*line, format!("frame has {r} rows, the first one {rows}")));
         }
@@ -211,7 +219,7 @@ impl Recording {
         let cols = r.u32()? as usize;
         let pitch_mm = r.f64()?;
         let max_value = r.f64()?;
-        if rows == 0 || cols == 0 || rows * cols > 1 << 20 {
+        if rows == 0 || cols == 0 || rows > MAX_SIDE || cols > MAX_SIDE {
             return Err((
                 "byte 8".to_string(),
                 format!("implausible geometry {rows} x {cols}"),

@@ -215,6 +215,9 @@ fn render_into(
     frame.geometry = g;
     frame.values.clear();
     frame.values.resize(g.cells(), 0.0);
+    if g.cells() == 0 {
+        return;
+    }
     for k in script.touching(t) {
         let (s, c) = k.angle.sin_cos();
         let (ia, ib) = (
@@ -238,9 +241,11 @@ fn render_into(
     }
     for v in frame.values.iter_mut() {
         let n = noise.map_or(0.0, |d| d.sample(rng));
+        // `+ 0.0` turns a clamped -0.0 into 0.0, which recordings would print as "-0".
         *v = (config.curve.value(*v, g.max_value) + n)
             .round()
-            .clamp(0.0, g.max_value);
+            .clamp(0.0, g.max_value)
+            + 0.0;
     }
 }
 

@@ -80,3 +80,47 @@ fn every_symbol_is_recognised_at_every_pressure_speed_and_size() {
         "below {MIN_RATE}: {failures:?}\n{report}"
     );
 }
+
+/// A pad whose firmware segments contacts (iGesture style) feeds the same chain through
+/// [`ContactListSource`]: the image processing is skipped, tracking and rules are shared.
+#[test]
+fn pad_style_contact_lists_are_recognised_too() {
+    let g = Geometry::DSAMOD6;
+    let curve = PressureCurve::default();
+    for kind in SymbolKind::GESTURES {
+        let v = Variation {
+            seed: 5,
+            ..Variation::default()
+        };
+        let script = gesture(kind, &v, &g);
+        let lists = (0..=((v.duration_s + 0.1) * 100.0) as u32)
+            .map(|i| {
+                let t = f64::from(i) / 100.0;
+                (t, script.contacts_at(t, &g, &curve))
+            })
+            .collect();
+        let mut pad = ContactListSource::new(g, lists);
+        let mut pipeline = Pipeline::new(g, PipelineParams::default());
+        let events = pipeline.run(&mut pad, 0.001, v.duration_s + 0.6).unwrap();
+        let got: Vec<SymbolKind> = events.iter().map(|e| e.recognition.kind).collect();
+        assert_eq!(got, [kind]);
+    }
+}
+
+/// One finger is not a multi-finger symbol: it goes to handwriting as a single stroke.
+#[test]
+fn one_finger_is_a_single_stroke() {
+    let g = Geometry::DSAMOD6;
+    let script = gesture(SymbolKind::SingleStroke, &Variation::default(), &g);
+    let mut sensor = SimulatedDsamod6::new(SimConfig::default(), script, false);
+    let events = Pipeline::new(g, PipelineParams::default())
+        .run(&mut sensor, 0.001, 1.4)
+        .unwrap();
+    assert_eq!(events.len(), 1);
+    let r = &events[0].recognition;
+    assert_eq!(r.kind, SymbolKind::SingleStroke);
+    assert_eq!(r.paths[0].turn, Turn::Line);
+    // The stroke runs 8 cells (48 mm) to the right, give or take the random rotation.
+    assert!((r.paths[0].length - 48.0).abs() < 5.0, "{:?}", r.paths[0]);
+    assert!(r.paths[0].direction.abs() < 20f64.to_radians());
+}

@@ -19,6 +19,14 @@ pub struct Cli {
 /// Entry point of the `mca` binary.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !cli.command.supervises_processes() {
+        // Like other Unix tools, end quietly when the reader of our output goes away
+        // (`mca ... | head`) instead of failing on the next print.
+        // SAFETY: resetting a signal disposition to its default before any thread exists.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     match cmd::run(cli.command) {
         Ok(code) => code,
         Err(e) => {

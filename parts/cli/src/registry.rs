@@ -13,6 +13,7 @@ pub fn registry() -> anyhow::Result<Registry> {
     mca_tactile::register(&mut r)?;
     mca_robot::register(&mut r)?;
     mca_planner::register(&mut r)?;
+    mca_blackboard::register(&mut r)?;
     let _ = &mut r;
     Ok(r)
 }

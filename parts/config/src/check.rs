@@ -9,7 +9,7 @@ use toml::Spanned;
 use crate::duration::parse_duration;
 use crate::error::{ConfigError, ConfigErrorKind, ConfigErrors, Loc};
 use crate::graph::*;
-use crate::raw::{OneOrMany, RawEdge, RawGroup, RawModule, RawPart};
+use crate::raw::{OneOrMany, RawEdge, RawGroup, RawHost, RawModule, RawPart};
 use crate::source::{Parsed, Source};
 
 /// Default stale timeout in producer cycles.
@@ -127,13 +127,8 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
     };
 
     let mut seen = HashMap::new();
-    let hosts: Vec<Host> = gather(&mut ck, files, "host", |f| &f.raw.hosts, &mut seen)
-        .into_iter()
-        .map(|h| Host {
-            name: h.name,
-            address: h.value.address.get_ref().clone(),
-        })
-        .collect();
+    let raw_hosts = gather(&mut ck, files, "host", |f| &f.raw.hosts, &mut seen);
+    let hosts = check_hosts(&mut ck, &raw_hosts);
     let mut seen = HashMap::new();
     let raw_parts = gather(&mut ck, files, "part", |f| &f.raw.parts, &mut seen);
     let mut parts: Vec<Part> = Vec::new();
@@ -238,6 +233,56 @@ fn duration_at(ck: &mut Checker<'_>, src: &Source, s: &Spanned<String>) -> Optio
             None
         }
     }
+}
+
+/// Hosts with their bridge addresses and TLS files. Plain TCP is allowed on loopback only, and
+/// TLS is all or nothing: a bridge with certificates cannot talk to one without.
+fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
+    let mut hosts = Vec::new();
+    for h in raw {
+        let v = h.value;
+        let at = |s: &Spanned<String>| h.src.loc(s.span().start);
+        for a in [Some(&v.address), v.listen.as_ref()].into_iter().flatten() {
+            if a.get_ref().rsplit_once(':').is_none_or(|(host, port)| host.is_empty() || port.parse::<u16>().is_err()) {
+                ck.invalid(at(a), format!("host '{}': address '{}' is not HOST:PORT", h.name, a.get_ref()));
+            }
+        }
+        let dir = h.src.path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+        let tls = match (&v.ca, &v.cert, &v.key) {
+            (Some(ca), Some(cert), Some(key)) => Some(HostTls {
+                ca: dir.join(ca.get_ref()),
+                cert: dir.join(cert.get_ref()),
+                key: dir.join(key.get_ref()),
+            }),
+            (None, None, None) => None,
+            _ => {
+                ck.invalid(h.loc.clone(), format!("host '{}': give all of ca, cert and key, or none", h.name));
+                None
+            }
+        };
+        let host = Host {
+            name: h.name.clone(),
+            address: v.address.get_ref().clone(),
+            listen: v.listen.as_ref().unwrap_or(&v.address).get_ref().clone(),
+            tls,
+        };
+        if host.tls.is_none() && !host.listens_on_loopback() {
+            ck.invalid(
+                h.loc.clone(),
+                format!("host '{}' listens on '{}', off loopback: its bridge needs mutual TLS (ca, cert, key)", h.name, host.listen),
+            );
+        }
+        hosts.push(host);
+    }
+    if let Some(with) = hosts.iter().find(|h| h.tls.is_some())
+        && let Some(i) = hosts.iter().position(|h| h.tls.is_none())
+    {
+        ck.invalid(
+            raw[i].loc.clone(),
+            format!("host '{}' has no TLS files but host '{}' has: give every host ca, cert and key", hosts[i].name, with.name),
+        );
+    }
+    hosts
 }
 
 fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (Part, Option<ErrorPolicy>) {

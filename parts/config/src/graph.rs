@@ -25,7 +25,30 @@ pub struct System {
 #[derive(Debug, Clone)]
 pub struct Host {
     pub name: String,
+    /// Where other hosts' bridges connect to.
     pub address: String,
+    /// What this host's bridge binds (`address` unless the config says otherwise).
+    pub listen: String,
+    /// Mutual-TLS files; `None` means plain TCP, which the checker allows on loopback only.
+    pub tls: Option<HostTls>,
+}
+
+/// PEM files of one host for the bridge's mutual TLS, resolved against the config file's folder.
+#[derive(Debug, Clone)]
+pub struct HostTls {
+    pub ca: std::path::PathBuf,
+    pub cert: std::path::PathBuf,
+    pub key: std::path::PathBuf,
+}
+
+impl Host {
+    /// Whether `listen` stays on this machine (`127.0.0.0/8`, `::1` or `localhost`).
+    pub fn listens_on_loopback(&self) -> bool {
+        match self.listen.parse::<std::net::SocketAddr>() {
+            Ok(a) => a.ip().is_loopback(),
+            Err(_) => self.listen.rsplit_once(':').is_some_and(|(h, _)| h == "localhost"),
+        }
+    }
 }
 
 /// What the launcher does when a part exits.

@@ -37,8 +37,16 @@ pub struct RawSystem {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawHost {
-    /// Address the host's bridge listens on, `ip:port`.
+    /// Address other hosts' bridges connect to, `ip:port` or `name:port`.
     pub address: Spanned<String>,
+    /// Address this host's bridge binds, `ip:port`; `address` when absent.
+    pub listen: Option<Spanned<String>>,
+    /// PEM file of the CA that signs every host's certificate (mutual TLS), relative to this file.
+    pub ca: Option<Spanned<String>>,
+    /// PEM file of this host's certificate.
+    pub cert: Option<Spanned<String>>,
+    /// PEM file of this host's private key.
+    pub key: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1,6 +1,7 @@
 //! Drawing a system: an indented text tree, Graphviz dot and mermaid with parts and groups as
 //! clusters, and JSON for scripts.
 
+use std::collections::BTreeMap;
 use std::fmt::Write;
 
 use serde::Serialize;
@@ -31,11 +32,24 @@ impl Format {
 
 /// Renders the whole system.
 pub fn render(sys: &System, format: Format) -> String {
+    render_live(sys, format, &BTreeMap::new())
+}
+
+/// Renders the system with a live state per part (`running pid 42`, `not running`), as the
+/// admin tool shows it. Parts missing from `states` are drawn without one.
+pub fn render_live(sys: &System, format: Format, states: &BTreeMap<String, String>) -> String {
+    let state = |p: &str| states.get(p).map(|s| format!(" [{s}]")).unwrap_or_default();
     match format {
-        Format::Text => text(sys),
-        Format::Dot => dot(sys),
-        Format::Json => serde_json::to_string_pretty(&json(sys)).unwrap_or_default(),
-        Format::Mermaid => mermaid(sys),
+        Format::Text => text(sys, &state),
+        Format::Dot => dot(sys, &state),
+        Format::Json => {
+            let mut j = json(sys);
+            for p in &mut j.parts {
+                p.state = states.get(&p.name).cloned();
+            }
+            serde_json::to_string_pretty(&j).unwrap_or_default()
+        }
+        Format::Mermaid => mermaid(sys, &state),
     }
 }
 
@@ -66,12 +80,12 @@ fn qualified(sys: &System, m: ModuleId) -> String {
     s.join("/")
 }
 
-fn text(sys: &System) -> String {
+fn text(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "system {}", sys.name);
     for (pi, p) in sys.parts.iter().enumerate() {
         let host = p.host.as_deref().map(|h| format!(" on {h}")).unwrap_or_default();
-        let _ = writeln!(out, "  part {}{host} (restart {})", p.name, p.restart.as_str());
+        let _ = writeln!(out, "  part {}{host} (restart {}){}", p.name, p.restart.as_str(), state(&p.name));
         for t in &p.threads {
             let _ = writeln!(out, "    thread {} cycle {}", t.name, trigger(t.trigger));
             for &m in &t.sense_order {
@@ -122,12 +136,12 @@ fn has_module_in(sys: &System, part: usize, g: GroupId) -> bool {
     sys.modules.iter().any(|m| m.part == part && sys.group_path(m.group).contains(&g))
 }
 
-fn dot(sys: &System) -> String {
+fn dot(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "digraph \"{}\" {{\n  compound=true;\n  node [shape=box, fontname=\"Helvetica\"];", sys.name);
     for (pi, p) in sys.parts.iter().enumerate() {
         let cycles: Vec<String> = p.threads.iter().map(|t| format!("{} {}", t.name, trigger(t.trigger))).collect();
-        let _ = writeln!(out, "  subgraph cluster_part_{} {{\n    label=\"part {} ({})\";\n    style=rounded;", id(&p.name), p.name, cycles.join(", "));
+        let _ = writeln!(out, "  subgraph cluster_part_{} {{\n    label=\"part {} ({}){}\";\n    style=rounded;", id(&p.name), p.name, cycles.join(", "), state(&p.name));
         dot_level(sys, pi, None, 2, &mut out);
         let _ = writeln!(out, "  }}");
     }
@@ -160,10 +174,10 @@ fn dot_level(sys: &System, part: usize, parent: Option<GroupId>, depth: usize, o
     }
 }
 
-fn mermaid(sys: &System) -> String {
+fn mermaid(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::from("flowchart BT\n");
     for (pi, p) in sys.parts.iter().enumerate() {
-        let _ = writeln!(out, "  subgraph part_{}[\"part {}\"]", id(&p.name), p.name);
+        let _ = writeln!(out, "  subgraph part_{}[\"part {}{}\"]", id(&p.name), p.name, state(&p.name));
         mermaid_level(sys, pi, None, 2, &mut out);
         let _ = writeln!(out, "  end");
     }
@@ -205,6 +219,8 @@ pub struct JsonSystem {
 #[derive(Serialize)]
 pub struct JsonPart {
     pub name: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub state: Option<String>,
     pub host: Option<String>,
     pub restart: String,
     pub threads: Vec<JsonThread>,
@@ -251,6 +267,7 @@ pub fn json(sys: &System) -> JsonSystem {
             .iter()
             .map(|p| JsonPart {
                 name: p.name.clone(),
+                state: None,
                 host: p.host.clone(),
                 restart: p.restart.as_str().into(),
                 threads: p

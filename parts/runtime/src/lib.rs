@@ -10,6 +10,8 @@
 //!
 //! Only [`transport`] names iceoryx2 types.
 
+pub mod admin;
+pub mod admin_transport;
 pub mod clock;
 pub mod rawbench;
 pub mod stats;
@@ -120,6 +122,7 @@ pub fn run_part(
         let cycle_ns = plan.trigger.period().map_or(0, |d| d.as_nanos() as u64);
         let shared = Arc::new(ThreadShared {
             stats: Mutex::new(ThreadStats::new(&plan.part, &plan.name, cycle_ns)),
+            snapshot: Mutex::new(Vec::new()),
         });
         let (tx, rx) = mpsc::channel();
         senders.push(tx);
@@ -163,7 +166,21 @@ pub fn run_part(
         }
     }
     let handle = PartHandle { name: part_name.to_string(), threads: shared_all, commands: senders, module_thread };
+    let mut admin = None;
     if setup_error.is_none() {
+        let view = admin::PartView {
+            system: Arc::new(sys.clone()),
+            part: part_name.to_string(),
+            threads: handle.threads.clone(),
+            commands: handle.commands.clone(),
+            module_thread: handle.module_thread.clone(),
+            started_ns: t0,
+        };
+        let (transport, stop) = (transport.clone(), opts.stop.clone());
+        admin = std::thread::Builder::new()
+            .name(format!("{part_name}/admin"))
+            .spawn(move || admin::serve(view, transport, stop))
+            .ok();
         on_start(&handle);
     }
 
@@ -173,6 +190,9 @@ pub fn run_part(
             std::thread::sleep(Duration::from_millis(10));
         }
         opts.stop.store(true, Ordering::SeqCst);
+    }
+    if let Some(a) = admin {
+        let _ = a.join();
     }
     let mut threads = Vec::new();
     for h in handles {

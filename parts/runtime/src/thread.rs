@@ -12,7 +12,7 @@ use mca_core::{ControlIo, Cycle, EdgeIn, EdgeKind, EdgeOut, ModuleError, ParamVa
 
 use crate::clock::{mono_ns, pin_to_cpu, set_fifo_priority, set_low_timer_slack, sleep_until};
 use crate::stats::ThreadStats;
-use crate::transport::{EdgePublisher, EdgeSubscriber, Transport, TransportError};
+use crate::transport::{EdgeHeader, EdgePublisher, EdgeSubscriber, Transport, TransportError};
 use crate::wiring::{InputRun, ModulePlan, SlotData, Source, ThreadPlan};
 
 /// A request to a running thread.
@@ -24,12 +24,32 @@ pub enum ThreadCommand {
         value: String,
         reply: Sender<Result<ParamValue, String>>,
     },
+    /// Pass a text request to a module (`Module::request`).
+    Request {
+        module: String,
+        text: String,
+        reply: Sender<Result<String, String>>,
+    },
+}
+
+/// The values a module's edges had at the last snapshot, for the admin tool.
+#[derive(Debug, Clone, Default)]
+pub struct ModuleSnapshot {
+    pub name: String,
+    pub values: [Vec<f64>; 4],
+    pub stale: [Vec<bool>; 4],
+    pub params: mca_core::ParamSet,
 }
 
 /// Shared between a thread, its part and the admin tool.
 pub struct ThreadShared {
     pub stats: Mutex<ThreadStats>,
+    /// Edge values and parameters of the thread's modules, refreshed at [`SNAPSHOT_NS`].
+    pub snapshot: Mutex<Vec<ModuleSnapshot>>,
 }
+
+/// How often a thread copies its edge values for the admin tool (50 Hz: `watch` draws at most that).
+pub const SNAPSHOT_NS: u64 = 20_000_000;
 
 const CI: usize = 0;
 const CO: usize = 1;
@@ -42,12 +62,16 @@ struct Bufs {
     stale: [Vec<bool>; 4],
     /// Monotonic ns of the last successful write of each output (0: never).
     stamp: [u64; 4],
+    /// The module wrote the output this cycle (MCA2's changed flag).
+    written: [bool; 4],
+    /// When each output was last sent to another thread or part.
+    sent: [u64; 4],
 }
 
+/// A periodic thread behind by more periods than this skips them instead of catching up.
+pub const MAX_CATCH_UP: u64 = 10;
 /// Refresh iceoryx2 connections this often, so parts that start later are found.
 const REFRESH_NS: u64 = 100_000_000;
-/// Publish statistics to the shared copy this often.
-const STATS_NS: u64 = 50_000_000;
 /// An input-triggered thread spins this long without input before it starts napping.
 const IDLE_SPIN_NS: u64 = 20_000_000;
 /// An input-triggered thread runs a cycle at least this often, so its outputs stay fresh and a
@@ -92,6 +116,8 @@ impl ThreadRunner {
                 edge: m.widths.map(|w| vec![0.0; w]),
                 stale: m.widths.map(|w| vec![true; w]),
                 stamp: [0; 4],
+                written: [false; 4],
+                sent: [0; 4],
             })
             .collect();
         let cycle_ns = plan.trigger.period().map_or(0, |d| d.as_nanos() as u64);
@@ -146,11 +172,12 @@ impl ThreadRunner {
             deadline += period;
             if end > deadline {
                 self.stats.overruns += 1;
-                // Stay on the original grid: skip the deadlines already missed.
-                let missed = (end - deadline) / period;
-                if missed > 0 {
-                    self.stats.skipped += missed;
-                    deadline += missed * period;
+                // Behind by a few periods: run the missed cycles at once so the rate holds.
+                // Far behind (a stall): skip to the grid rather than burst, and count it.
+                let behind = (end - deadline) / period;
+                if behind > MAX_CATCH_UP {
+                    self.stats.skipped += behind;
+                    deadline += behind * period;
                 }
             }
             self.housekeeping(end, &mut last_refresh, &mut last_stats);
@@ -187,6 +214,7 @@ impl ThreadRunner {
     }
 
     fn housekeeping(&mut self, now: u64, last_refresh: &mut u64, last_stats: &mut u64) {
+        self.handle_commands();
         if now - *last_refresh > REFRESH_NS {
             *last_refresh = now;
             for p in &self.pubs {
@@ -195,9 +223,8 @@ impl ThreadRunner {
             for s in &self.subs {
                 s.refresh();
             }
-            self.handle_commands();
         }
-        if now - *last_stats > STATS_NS {
+        if now - *last_stats > SNAPSHOT_NS {
             *last_stats = now;
             self.publish_stats();
         }
@@ -206,6 +233,19 @@ impl ThreadRunner {
     fn publish_stats(&self) {
         if let Ok(mut s) = self.shared.stats.lock() {
             s.clone_from(&self.stats);
+        }
+        if let Ok(mut snap) = self.shared.snapshot.lock() {
+            snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
+            for ((m, b), s) in self.plan.modules.iter().zip(&self.bufs).zip(snap.iter_mut()) {
+                if s.name != m.name {
+                    s.name.clone_from(&m.name);
+                }
+                for k in 0..4 {
+                    s.values[k].clone_from(&b.edge[k]);
+                    s.stale[k].clone_from(&b.stale[k]);
+                }
+                s.params.clone_from(&m.params);
+            }
         }
     }
 
@@ -225,6 +265,17 @@ impl ThreadRunner {
                                     Err(_) => Err("module panicked in param_changed".into()),
                                 }
                             }
+                        },
+                    };
+                    let _ = reply.send(result);
+                }
+                ThreadCommand::Request { module, text, reply } => {
+                    let result = match self.plan.modules.iter_mut().find(|m| m.name == module) {
+                        None => Err(format!("module '{module}' is not in thread {}", self.plan.name)),
+                        Some(m) => match catch_unwind(AssertUnwindSafe(|| m.module.request(&text))) {
+                            Ok(Ok(answer)) => Ok(answer),
+                            Ok(Err(e)) => Err(e.to_string()),
+                            Err(_) => Err("module panicked in request".into()),
                         },
                     };
                     let _ = reply.send(result);
@@ -274,6 +325,8 @@ impl ThreadRunner {
                 sensor_out: EdgeOut::new(so),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
+            let written = io.sensor_out.written();
+            self.bufs[li].written[SO] = written;
             if self.outcome(li, r, "sense") {
                 self.bufs[li].stamp[SO] = due_ns;
             } else {
@@ -296,6 +349,8 @@ impl ThreadRunner {
                 control_out: EdgeOut::new(co),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
+            let written = io.control_out.written();
+            self.bufs[li].written[CO] = written;
             if self.outcome(li, r, "control") {
                 self.bufs[li].stamp[CO] = due_ns;
             }
@@ -354,7 +409,9 @@ impl ThreadRunner {
                 }
                 Source::Remote(i) => {
                     let s = &self.subs[i];
-                    (s.values(), s.header().map_or(0, |h| h.stamp_ns))
+                    // A bridge flags values of an unreachable producer: stale at once.
+                    let stamp = s.header().filter(|h| h.flags & EdgeHeader::STALE == 0).map_or(0, |h| h.stamp_ns);
+                    (s.values(), stamp)
                 }
             };
             // A producer of another build may publish another width: treat as stale, never index past.
@@ -372,30 +429,43 @@ impl ThreadRunner {
     }
 
     fn publish(&mut self, due_ns: u64) {
+        // Periodic threads send every fresh output every cycle: the stamp is the consumers'
+        // proof of life. Input-triggered threads send what was written, plus a heartbeat.
+        let every_cycle = self.plan.trigger.period().is_some();
         for (li, m) in self.plan.modules.iter().enumerate() {
-            let b = &self.bufs[li];
-            publish_module(m, b, due_ns, &mut self.pubs);
+            let b = &mut self.bufs[li];
+            publish_module(m, b, due_ns, every_cycle, &mut self.pubs);
         }
     }
 }
 
-fn publish_module(m: &ModulePlan, b: &Bufs, due_ns: u64, pubs: &mut [EdgePublisher]) {
+fn publish_module(m: &ModulePlan, b: &mut Bufs, due_ns: u64, every_cycle: bool, pubs: &mut [EdgePublisher]) {
+    let due = |b: &Bufs, k: usize| {
+        b.stamp[k] == due_ns && (every_cycle || b.written[k] || due_ns.saturating_sub(b.sent[k]) > HEARTBEAT_NS)
+    };
     for &(kind, pi) in &m.remote_outputs {
         let k = kind.index();
-        if b.stamp[k] == due_ns
+        if due(b, k)
             && let Some(p) = pubs.get_mut(pi)
-            && let Err(e) = p.send(&b.edge[k], b.stamp[k])
         {
-            tracing::warn!("{e}");
+            b.sent[k] = due_ns;
+            if let Err(e) = p.send(&b.edge[k], b.stamp[k]) {
+                tracing::warn!("{e}");
+            }
         }
     }
     for (kind, slot) in &m.slot_outputs {
         let k = kind.index();
-        if b.stamp[k] == due_ns
+        if due(b, k)
             && let Ok(mut d) = slot.inner.lock()
         {
+            b.sent[k] = due_ns;
             d.values.clone_from(&b.edge[k]);
             d.stamp_ns = b.stamp[k];
         }
     }
 }
+
+/// Input-triggered threads resend unchanged outputs this often, well inside the 1 s default
+/// stale timeout of their consumers.
+const HEARTBEAT_NS: u64 = 100_000_000;

@@ -22,6 +22,14 @@ pub struct EdgeHeader {
     pub seq: u64,
     /// CLOCK_MONOTONIC of the producer's cycle, in ns (one clock for all parts of a host).
     pub stamp_ns: u64,
+    /// [`EdgeHeader::STALE`]: the values are the last known ones of a producer that is gone
+    /// (set by a bridge whose link dropped), so consumers mark them stale at once.
+    pub flags: u64,
+}
+
+impl EdgeHeader {
+    /// The producer is unreachable; do not trust these values.
+    pub const STALE: u64 = 1;
 }
 
 /// A transport failure, with the service it concerns.
@@ -90,6 +98,17 @@ impl Transport {
     /// The shared-memory file prefix (what to count in /dev/shm).
     pub fn file_prefix(&self) -> String {
         file_prefix(&self.prefix)
+    }
+
+    /// A plain iceoryx2 node with these settings (for the admin and blackboard services).
+    pub(crate) fn raw_node(&self, name: &str) -> Result<Node<ipc::Service>, TransportError> {
+        let node_name = NodeName::new(name).map_err(|e| setup("node name", name, e))?;
+        NodeBuilder::new()
+            .name(&node_name)
+            .config(&self.config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| setup("node", name, e))
     }
 
     /// A node for one thread of a part; ports are created from it on that thread.
@@ -224,13 +243,19 @@ impl EdgePublisher {
     /// Loans a sample, copies `values` into it and sends it.
     #[inline]
     pub fn send(&mut self, values: &[f64], stamp_ns: u64) -> Result<(), TransportError> {
+        self.send_flagged(values, stamp_ns, 0)
+    }
+
+    /// Sends with header flags (a bridge forwarding a remote edge uses [`EdgeHeader::STALE`]).
+    #[inline]
+    pub fn send_flagged(&mut self, values: &[f64], stamp_ns: u64, flags: u64) -> Result<(), TransportError> {
         let err = |e: &dyn Debug| TransportError::Send {
             service: self.name.clone(),
             detail: format!("{e:?}"),
         };
         let mut sample = self.publisher.loan_slice_uninit(values.len()).map_err(|e| err(&e))?;
         self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader { seq: self.seq, stamp_ns };
+        *sample.user_header_mut() = EdgeHeader { seq: self.seq, stamp_ns, flags };
         let sample = sample.write_from_slice(values);
         sample.send().map_err(|e| err(&e))?;
         Ok(())

@@ -51,7 +51,11 @@ impl Executor {
                 self.skill = Some(library::build(*obj, st));
             }
             ExecRequest::Abort { instance } | ExecRequest::Timeout { instance } => {
-                if let Some(s) = self.skill.as_mut().filter(|s| s.object.instance == *instance) {
+                if let Some(s) = self
+                    .skill
+                    .as_mut()
+                    .filter(|s| s.object.instance == *instance)
+                {
                     s.abort(st);
                 }
             }

@@ -40,7 +40,11 @@ pub fn start_joints() -> Joints {
 }
 
 fn force(p: f64) -> f64 {
-    if p.is_finite() && p > 0.0 { p } else { DEFAULT_FORCE }
+    if p.is_finite() && p > 0.0 {
+        p
+    } else {
+        DEFAULT_FORCE
+    }
 }
 
 /// The grasp a fetch uses for an object (sideways: the fetch approaches horizontally).
@@ -72,7 +76,11 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
             }
             Skill::new(obj, vec![Step::MoveBy(d)], None)
         }
-        ExecObject::MoveTo => Skill::new(obj, vec![Step::MoveTo(Vector3::new(p1, p2, p3), None)], None),
+        ExecObject::MoveTo => Skill::new(
+            obj,
+            vec![Step::MoveTo(Vector3::new(p1, p2, p3), None)],
+            None,
+        ),
         ExecObject::RotateHand => {
             if p1.abs() > 180.0 || !(p2 == 0.0 || p2 == 1.0) {
                 return Skill::failing(obj, ExceptionCode::BadParameter);
@@ -92,7 +100,10 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
             let steps = vec![
                 Step::RequireOnTable(kind),
                 Step::Open,
-                Step::MoveTo(o.grasp_point + pre + Vector3::new(0.0, 0.0, 0.05), Some(horizontal)),
+                Step::MoveTo(
+                    o.grasp_point + pre + Vector3::new(0.0, 0.0, 0.05),
+                    Some(horizontal),
+                ),
                 Step::ToObject(kind, pre),
                 Step::ToObject(kind, Vector3::zeros()),
                 Step::Grasp(fetch_grasp(kind), force(p2)),
@@ -116,16 +127,26 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
         }
         ExecObject::Standby => Skill::new(
             obj,
-            vec![Step::Head(0.0, -0.6), Step::Joint(start_joints()), Step::Stay],
+            vec![
+                Step::Head(0.0, -0.6),
+                Step::Joint(start_joints()),
+                Step::Stay,
+            ],
             None,
         ),
         ExecObject::ServeWater => {
             let steps = vec![
                 Step::RequireHeld(ObjectKind::Pot),
                 Step::MoveTo(v(POUR), None),
-                Step::Rotate { roll: 1.2, pitch: 0.0 },
+                Step::Rotate {
+                    roll: 1.2,
+                    pitch: 0.0,
+                },
                 Step::Wait(2.0),
-                Step::Rotate { roll: -1.2, pitch: 0.0 },
+                Step::Rotate {
+                    roll: -1.2,
+                    pitch: 0.0,
+                },
             ];
             let plan = RollbackPlan {
                 object: ObjectKind::Pot,
@@ -170,12 +191,20 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
         }
         ExecObject::Nod => Skill::new(
             obj,
-            vec![Step::Head(0.0, 0.25), Step::Head(0.0, -0.25), Step::Head(0.0, 0.0)],
+            vec![
+                Step::Head(0.0, 0.25),
+                Step::Head(0.0, -0.25),
+                Step::Head(0.0, 0.0),
+            ],
             None,
         ),
         ExecObject::OfferHelp => Skill::new(
             obj,
-            vec![Step::MoveTo(v(PRESENT), None), Step::Wait(2.0), Step::Joint(start_joints())],
+            vec![
+                Step::MoveTo(v(PRESENT), None),
+                Step::Wait(2.0),
+                Step::Joint(start_joints()),
+            ],
             None,
         ),
         ExecObject::GraspPrism2 => grasp(GraspType::Prismatic2),

@@ -1,10 +1,12 @@
 //! Skills (the task execution layer): plain-data skill objects, the skill state machine, the
-//! library of execution objects, and the arm and hand planners that run them.
+//! library of execution objects, the arm and hand planners that run them, and the wire formats
+//! between the execution supervisor and the planners.
 
 pub mod engine;
 pub mod executor;
 pub mod library;
 pub mod object;
+pub mod wire;
 
 pub use engine::{Phase, RollbackPlan, Skill, Step};
 pub use executor::{Executor, RequestError};

@@ -1,6 +1,6 @@
 //! The plain-data side of skills: which execution object to run ([`ExecObject`]), the
-//! fixed-size [`SkillObject`] a planner instantiates (thesis 3.4.1: through a blackboard; here
-//! handed over in-process until the blackboards exist), the requests an executor takes and the
+//! fixed-size [`SkillObject`] a planner instantiates (thesis 3.4.1: through a blackboard, see
+//! [`crate::skill::wire`]; in-process it is handed over directly), the requests an executor takes and the
 //! signals it raises. Every request and signal carries the task instance id (the 5.9.4 fix).
 
 use serde::{Deserialize, Serialize};
@@ -125,9 +125,13 @@ pub struct SkillObject {
 pub enum ExecRequest {
     Start(SkillObject),
     /// Go to the safe state (via rollback where needed), then signal it.
-    Abort { instance: u32 },
+    Abort {
+        instance: u32,
+    },
     /// The watchdog fired: same as abort, for a different reason (thesis Fig. 3.7).
-    Timeout { instance: u32 },
+    Timeout {
+        instance: u32,
+    },
 }
 
 /// Why a skill cannot go on.
@@ -145,25 +149,30 @@ pub enum ExceptionCode {
     Precondition,
     /// A start request carried parameters the skill cannot use.
     BadParameter,
+    /// The start request named a skill object on the blackboard that never showed up there.
+    NoSkillObject,
 }
 
 impl ExceptionCode {
-    pub const ALL: [ExceptionCode; 6] = [
+    pub const ALL: [ExceptionCode; 7] = [
         ExceptionCode::Unreachable,
         ExceptionCode::GraspMissed,
         ExceptionCode::ObjectLost,
         ExceptionCode::NoObject,
         ExceptionCode::Precondition,
         ExceptionCode::BadParameter,
+        ExceptionCode::NoSkillObject,
     ];
 
-    /// Edge encoding 1..=6.
+    /// Edge encoding 1..=7.
     pub fn id(self) -> u8 {
         self as u8 + 1
     }
 
     pub fn from_f64(v: f64) -> Option<ExceptionCode> {
-        ExceptionCode::ALL.into_iter().find(|c| f64::from(c.id()) == v.round())
+        ExceptionCode::ALL
+            .into_iter()
+            .find(|c| f64::from(c.id()) == v.round())
     }
 
     pub fn describe(self) -> &'static str {
@@ -174,6 +183,7 @@ impl ExceptionCode {
             ExceptionCode::NoObject => "the object is not there",
             ExceptionCode::Precondition => "the task cannot start in this situation",
             ExceptionCode::BadParameter => "the task parameters are invalid",
+            ExceptionCode::NoSkillObject => "the skill object did not arrive",
         }
     }
 }

@@ -127,7 +127,7 @@ fn run_file(
     let dfa = loaded.dfa;
     let mut run = Interpreter::new(dfa.clone(), scales);
     println!(
-        "t=0.00  state {}: {}",
+        "start in state {}: {}",
         dfa.start(),
         dfa.description(dfa.start()).unwrap_or("-")
     );

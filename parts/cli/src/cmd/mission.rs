@@ -60,5 +60,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             o.completed
         );
     }
-    Ok(if o.completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if o.completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -5,7 +5,9 @@ use std::process::ExitCode;
 use clap::Subcommand;
 
 // To add a command: `mod NAME;` here, a variant to `Command`, an arm to `run`.
+mod admin;
 mod bench;
+mod bridge;
 mod check;
 mod graph;
 mod language;
@@ -13,6 +15,7 @@ mod launch;
 mod mission;
 mod modules;
 mod part;
+mod say;
 mod proactive;
 mod strokes;
 mod tactile;
@@ -31,8 +34,16 @@ pub enum Command {
     Check(check::Args),
     /// Draw the module graph of a config as text, dot, json or mermaid.
     Graph(graph::Args),
+    /// Inspect a running system: parts, graph, values, parameters, timing.
+    Admin(admin::Args),
+    /// Say something to the running system's dialog manager and print its answer.
+    Say(say::SayArgs),
+    /// An interactive prompt to the dialog manager.
+    Dialog(say::DialogArgs),
     /// Measure the framework against raw baselines (edge, cycle).
     Bench(bench::Args),
+    /// Carry edges that cross hosts over TCP (what launch --host starts); make TLS certificates.
+    Bridge(bridge::Args),
     /// List the module types this binary knows, with their parameters.
     Modules(modules::Args),
     /// Run a test mission of thesis 4.5.2 (bottle or cup) in the simulation.
@@ -41,6 +52,13 @@ pub enum Command {
     Strokes(strokes::Args),
     /// Tactile sensing: contacts of an image, simulated gestures, recording and replay.
     Tactile(tactile::Args),
+}
+
+impl Command {
+    /// Commands that run or supervise parts must stop those in order, never die of SIGPIPE.
+    pub fn supervises_processes(&self) -> bool {
+        matches!(self, Command::Launch(_) | Command::Part(_) | Command::Bridge(_))
+    }
 }
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
@@ -52,6 +70,10 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Check(a) => check::run(a),
         Command::Graph(a) => graph::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Bridge(a) => bridge::run(a),
+        Command::Admin(a) => admin::run(a),
+        Command::Say(a) => say::say(a),
+        Command::Dialog(a) => say::dialog(a),
         Command::Modules(a) => modules::run(a),
         Command::Mission(a) => mission::run(a),
         Command::Strokes(a) => strokes::run(a),

@@ -80,7 +80,10 @@ fn write_out(out: &Option<PathBuf>, text: &str) -> anyhow::Result<()> {
         Some(p) => std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display())),
         None => {
             use std::io::Write;
-            std::io::stdout().lock().write_all(text.as_bytes()).context("cannot write to stdout")
+            std::io::stdout()
+                .lock()
+                .write_all(text.as_bytes())
+                .context("cannot write to stdout")
         }
     }
 }
@@ -96,17 +99,28 @@ fn parse_mmi(t: &Tables, spec: &str) -> anyhow::Result<MmiCommand> {
         .filter(|v: &f64| v.is_finite())
         .with_context(|| format!("--mmi `{spec}`: `{time}` is not a time in seconds"))?;
     let Some(a) = t.action_index(action.trim()) else {
-        bail!("--mmi `{spec}`: unknown action `{action}` (known: {})", t.actions.join(", "));
+        bail!(
+            "--mmi `{spec}`: unknown action `{action}` (known: {})",
+            t.actions.join(", ")
+        );
     };
     Ok(MmiCommand { t: t_s, action: a })
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.command {
-        Sub::Replay { pdfi: file, tables: tp, out, mmi } => {
+        Sub::Replay {
+            pdfi: file,
+            tables: tp,
+            out,
+            mmi,
+        } => {
             let t = tables(&tp)?;
             let series = pdfi::read(&file, &t.intentions)?;
-            let cmds = mmi.iter().map(|m| parse_mmi(&t, m)).collect::<anyhow::Result<Vec<_>>>()?;
+            let cmds = mmi
+                .iter()
+                .map(|m| parse_mmi(&t, m))
+                .collect::<anyhow::Result<Vec<_>>>()?;
             let rows = replay::run(&t, &series, &cmds);
             write_out(&out, &replay::to_csv(&t, &rows))?;
             if out.is_some() {
@@ -124,7 +138,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 );
             }
         }
-        Sub::Plot { run, out, figure, from, to } => {
+        Sub::Plot {
+            run,
+            out,
+            figure,
+            from,
+            to,
+        } => {
             let figure = match figure.as_str() {
                 "all" => Figure::All,
                 "intentions" => Figure::Intentions,
@@ -136,22 +156,34 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("cannot draw {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
-        Sub::Simulate { script, tables: tp, seed, no_noise, out } => {
+        Sub::Simulate {
+            script,
+            tables: tp,
+            seed,
+            no_noise,
+            out,
+        } => {
             let t = tables(&tp)?;
             let s = match &script {
                 Some(p) => {
-                    let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+                    let text = std::fs::read_to_string(p)
+                        .with_context(|| format!("cannot read {}", p.display()))?;
                     Script::parse(&text, &p.display().to_string())?
                 }
                 None => Script::serving()?,
             };
             let mut est = IntentionEstimator::new(&t.intentions, EstimatorParams::default());
             let noise = if no_noise {
-                Noise { person_sigma_m: 0.0, hand_sigma_m: 0.0, glitch_probability: 0.0 }
+                Noise {
+                    person_sigma_m: 0.0,
+                    hand_sigma_m: 0.0,
+                    glitch_probability: 0.0,
+                }
             } else {
                 Noise::default()
             };
-            let series = scenario::simulate(&s, &mut est, &t.intentions, t.params.cycle_s, noise, seed);
+            let series =
+                scenario::simulate(&s, &mut est, &t.intentions, t.params.cycle_s, noise, seed);
             write_out(&out, &pdfi::to_csv(&series))?;
         }
     }

@@ -160,7 +160,11 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
         .filter(|s| a.subjects.is_empty() || a.subjects.contains(&s.subject))
         .collect();
     if samples.is_empty() {
-        bail!("no usable gesture files below {} ({} skipped)", a.dir.display(), bad.len());
+        bail!(
+            "no usable gesture files below {} ({} skipped)",
+            a.dir.display(),
+            bad.len()
+        );
     }
     let cfg = EvalConfig {
         protocol: match a.protocol {
@@ -184,27 +188,49 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     } else {
         println!(
             "{} K={} ({}, seed {}, {} repeat(s), {} subjects): {} of {} correct, accuracy {:.4}, {:.1} us per classification",
-            r.protocol, r.templates_per_class, r.algorithm, r.seed, r.repeat, r.subjects, r.correct,
-            r.candidates, r.accuracy, r.mean_classify_us
+            r.protocol,
+            r.templates_per_class,
+            r.algorithm,
+            r.seed,
+            r.repeat,
+            r.subjects,
+            r.correct,
+            r.candidates,
+            r.accuracy,
+            r.mean_classify_us
         );
-        println!("{} files read, {} skipped, {} candidates rejected", files, bad.len(), r.rejected);
+        println!(
+            "{} files read, {} skipped, {} candidates rejected",
+            files,
+            bad.len(),
+            r.rejected
+        );
         let mut worst: Vec<_> = r.per_class.iter().collect();
         worst.sort_by(|x, y| rate(x.1).total_cmp(&rate(y.1)));
-        let list: Vec<String> = worst.iter().take(5).map(|(c, n)| format!("{c} {:.3}", rate(n))).collect();
+        let list: Vec<String> = worst
+            .iter()
+            .take(5)
+            .map(|(c, n)| format!("{c} {:.3}", rate(n)))
+            .collect();
         println!("lowest classes: {}", list.join(", "));
     }
     Ok(ExitCode::SUCCESS)
 }
 
 fn rate(c: &mca_symbols::eval::ClassCount) -> f64 {
-    if c.candidates == 0 { 0.0 } else { c.correct as f64 / c.candidates as f64 }
+    if c.candidates == 0 {
+        0.0
+    } else {
+        c.correct as f64 / c.candidates as f64
+    }
 }
 
 fn template_set(dir: Option<&Path>) -> anyhow::Result<TemplateSet> {
     let Some(dir) = dir else {
         return Ok(builtin::templates());
     };
-    let (set, bad) = xml::read_template_set(dir).with_context(|| format!("reading templates in {}", dir.display()))?;
+    let (set, bad) = xml::read_template_set(dir)
+        .with_context(|| format!("reading templates in {}", dir.display()))?;
     for e in &bad {
         eprintln!("skipped template {e}");
     }
@@ -221,10 +247,18 @@ fn classify(a: ClassifyArgs) -> anyhow::Result<ExitCode> {
     for f in &a.files {
         let outcome = xml::read_file(f)
             .map_err(anyhow::Error::from)
-            .and_then(|log| r.classify(&log.gesture).map(|m| (log, m)).map_err(|e| anyhow::anyhow!("{}: {e}", f.display())));
+            .and_then(|log| {
+                r.classify(&log.gesture)
+                    .map(|m| (log, m))
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))
+            });
         match outcome {
             Ok((log, m)) => {
-                let class = r.classes().get(m.class_id).map(String::as_str).unwrap_or("?");
+                let class = r
+                    .classes()
+                    .get(m.class_id)
+                    .map(String::as_str)
+                    .unwrap_or("?");
                 if a.json {
                     let v = serde_json::json!({
                         "file": f, "class": class, "class_id": m.class_id, "score": m.score,
@@ -232,7 +266,12 @@ fn classify(a: ClassifyArgs) -> anyhow::Result<ExitCode> {
                     });
                     println!("{v}");
                 } else {
-                    println!("{}: {class} (id {}, score {:.3})", f.display(), m.class_id, m.score);
+                    println!(
+                        "{}: {class} (id {}, score {:.3})",
+                        f.display(),
+                        m.class_id,
+                        m.score
+                    );
                 }
             }
             Err(e) => {
@@ -241,7 +280,11 @@ fn classify(a: ClassifyArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Points from text: `x y [t_ms [pressure]]` per line, empty lines between strokes.
@@ -263,7 +306,11 @@ fn read_points(input: impl BufRead, source: &str) -> anyhow::Result<Gesture> {
             .collect::<Option<_>>()
             .with_context(|| format!("{source}:{}: '{text}' is not a list of numbers", n + 1))?;
         if !(2..=4).contains(&nums.len()) {
-            bail!("{source}:{}: expected 'x y [t_ms [pressure]]', got {} numbers", n + 1, nums.len());
+            bail!(
+                "{source}:{}: expected 'x y [t_ms [pressure]]', got {} numbers",
+                n + 1,
+                nums.len()
+            );
         }
         let p = Point {
             x: nums[0],
@@ -283,11 +330,19 @@ fn read_points(input: impl BufRead, source: &str) -> anyhow::Result<Gesture> {
 }
 
 fn record(a: RecordArgs) -> anyhow::Result<ExitCode> {
-    if a.class.is_empty() || !a.class.chars().all(|c| c.is_alphanumeric() || c == '_' || c == '-') {
+    if a.class.is_empty()
+        || !a
+            .class
+            .chars()
+            .all(|c| c.is_alphanumeric() || c == '_' || c == '-')
+    {
         bail!("class '{}' must be letters, digits, '_' or '-'", a.class);
     }
     if a.class.ends_with(|c: char| c.is_ascii_digit()) {
-        bail!("class '{}' must not end in a digit (the number is the sample counter)", a.class);
+        bail!(
+            "class '{}' must not end in a digit (the number is the sample counter)",
+            a.class
+        );
     }
     let gesture = match &a.from {
         Some(f) => xml::read_file(f)?.gesture,
@@ -297,17 +352,35 @@ fn record(a: RecordArgs) -> anyhow::Result<ExitCode> {
         (1..10000)
             .map(|n| a.out.join(format!("{}{n:02}.xml", a.class)))
             .find(|p| !p.exists())
-            .with_context(|| format!("no free file name for class {} in {}", a.class, a.out.display()))?
+            .with_context(|| {
+                format!(
+                    "no free file name for class {} in {}",
+                    a.class,
+                    a.out.display()
+                )
+            })?
     } else {
         a.out.clone()
     };
-    let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     // The Name keeps the file's number so the file reads back as the requested class.
-    let name = if xml::class_of(&stem) == a.class { stem } else { format!("{}01", a.class) };
+    let name = if xml::class_of(&stem) == a.class {
+        stem
+    } else {
+        format!("{}01", a.class)
+    };
     let text = xml::to_xml(&name, a.subject.as_deref(), None, &gesture);
     std::fs::write(&out, text).with_context(|| format!("writing {}", out.display()))?;
     let points: usize = gesture.iter().map(Vec::len).sum();
-    println!("recorded {} ({} stroke(s), {points} points) to {}", a.class, gesture.len(), out.display());
+    println!(
+        "recorded {} ({} stroke(s), {points} points) to {}",
+        a.class,
+        gesture.len(),
+        out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -323,12 +396,17 @@ fn classes(a: ClassesArgs) -> anyhow::Result<ExitCode> {
 fn export_builtin(dir: &Path) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for class in builtin::CLASSES {
-        let g = builtin::gesture(class).with_context(|| format!("no built-in shape for {class}"))?;
+        let g =
+            builtin::gesture(class).with_context(|| format!("no built-in shape for {class}"))?;
         let path = dir.join(format!("{class}01.xml"));
         std::fs::write(&path, xml::to_xml(&format!("{class}01"), None, None, &g))
             .with_context(|| format!("writing {}", path.display()))?;
     }
-    println!("wrote {} templates to {}", builtin::CLASSES.len(), dir.display());
+    println!(
+        "wrote {} templates to {}",
+        builtin::CLASSES.len(),
+        dir.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -341,7 +419,10 @@ mod tests {
         let g = read_points("0 0\n1 1 10\n\n2 2 20 0.5\n3,3\n".as_bytes(), "t").unwrap_or_default();
         assert_eq!(g.len(), 2);
         assert_eq!(g[1][0].pressure, Some(0.5));
-        let e = read_points("0 0\n1 x\n".as_bytes(), "t").err().map(|e| e.to_string()).unwrap_or_default();
+        let e = read_points("0 0\n1 x\n".as_bytes(), "t")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.starts_with("t:2:"), "{e}");
     }
 }

@@ -1,5 +1,7 @@
 //! `mca tactile`: tactile image processing, the simulated DSAMOD-6, recording and replay.
 
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -64,24 +66,51 @@ enum Sub {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.command {
-        Sub::Contacts { image, threshold, json } => contacts(image, threshold, json),
-        Sub::Simulate { gesture: name, pressure, duration, scale, seed, out, json } => {
+        Sub::Contacts {
+            image,
+            threshold,
+            json,
+        } => contacts(image, threshold, json),
+        Sub::Simulate {
+            gesture: name,
+            pressure,
+            duration,
+            scale,
+            seed,
+            out,
+            json,
+        } => {
             let kind = SymbolKind::from_name(&name)
                 .filter(|k| SymbolKind::GESTURES.contains(k))
                 .with_context(|| {
                     let known: Vec<&str> = SymbolKind::GESTURES.iter().map(|k| k.name()).collect();
                     format!("unknown gesture '{name}' (known: {})", known.join(", "))
                 })?;
-            anyhow::ensure!(duration > 0.0 && scale > 0.0, "--duration and --scale must be positive");
+            anyhow::ensure!(
+                duration > 0.0 && scale > 0.0,
+                "--duration and --scale must be positive"
+            );
             let g = Geometry::DSAMOD6;
-            let v = Variation { pressure_kpa: pressure, duration_s: duration, scale, seed };
-            let config = SimConfig { seed, ..SimConfig::default() };
+            let v = Variation {
+                pressure_kpa: pressure,
+                duration_s: duration,
+                scale,
+                seed,
+            };
+            let config = SimConfig {
+                seed,
+                ..SimConfig::default()
+            };
             let mut sim = SimulatedDsamod6::new(config, gesture(kind, &v, &g), false);
             let mut recording = Recording::new(g);
             let events = play(&mut sim, duration + 0.6, |t, f| recording.push(t, f))?;
             if let Some(path) = out {
                 recording.save(&path)?;
-                eprintln!("recorded {} frames to {}", recording.frames.len(), path.display());
+                eprintln!(
+                    "recorded {} frames to {}",
+                    recording.frames.len(),
+                    path.display()
+                );
             }
             print_events(&events, json)
         }
@@ -102,6 +131,7 @@ fn contacts(image: PathBuf, threshold: f64, json: bool) -> anyhow::Result<ExitCo
     let mut extractor = ContactExtractor::new();
     let many = recording.frames.len() > 1;
     let mut all = Vec::new();
+    let mut text = String::new();
     for (t, frame) in &recording.frames {
         let found = extractor.process(frame, &params);
         if json {
@@ -109,13 +139,14 @@ fn contacts(image: PathBuf, threshold: f64, json: bool) -> anyhow::Result<ExitCo
             continue;
         }
         if many {
-            println!("# t={t}");
+            writeln!(text, "# t={t}")?;
         }
         for c in found {
-            println!(
+            writeln!(
+                text,
                 "x={:.3} y={:.3} peak={} area={:.1} eccentricity={:.3} a={:.3} theta={:.3} pixels={}",
                 c.x, c.y, c.peak, c.area, c.eccentricity, c.axis_a, c.angle, c.pixels
-            );
+            )?;
         }
     }
     if json {
@@ -124,9 +155,17 @@ fn contacts(image: PathBuf, threshold: f64, json: bool) -> anyhow::Result<ExitCo
             [one] => one["contacts"].clone(),
             _ => serde_json::Value::Array(all),
         };
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        writeln!(text, "{}", serde_json::to_string_pretty(&value)?)?;
     }
-    Ok(ExitCode::SUCCESS)
+    emit(&text)
+}
+
+/// Writes the command's output; a reader that went away (`| head`) is not an error.
+fn emit(text: &str) -> anyhow::Result<ExitCode> {
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(ExitCode::SUCCESS),
+    }
 }
 
 /// Polls `source` at 1 kHz through the whole chain; `seen` gets every new frame.
@@ -154,6 +193,7 @@ fn play(
 }
 
 fn print_events(events: &[Event], json: bool) -> anyhow::Result<ExitCode> {
+    let mut text = String::new();
     if json {
         let list: Vec<_> = events
             .iter()
@@ -167,15 +207,16 @@ fn print_events(events: &[Event], json: bool) -> anyhow::Result<ExitCode> {
                 })
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&list)?);
-        return Ok(ExitCode::SUCCESS);
+        writeln!(text, "{}", serde_json::to_string_pretty(&list)?)?;
+        return emit(&text);
     }
     if events.is_empty() {
-        println!("no symbol entered");
+        writeln!(text, "no symbol entered")?;
     }
     for e in events {
         let f = &e.recognition.features;
-        println!(
+        writeln!(
+            text,
             "t={:.3} symbol={} fingers={} pressure={:.2} duration={:.2}s speed={:.1}mm/s length={:.1}mm direction={:.0}deg arc={:.0}deg spread={:.1}->{:.1}mm size={:.1}mm",
             e.t,
             e.recognition.kind.name(),
@@ -189,9 +230,10 @@ fn print_events(events: &[Event], json: bool) -> anyhow::Result<ExitCode> {
             f.spread_start,
             f.spread_end,
             f.size
-        );
+        )?;
         for p in &e.recognition.paths {
-            println!(
+            writeln!(
+                text,
                 "    path {:?}: length={:.1}mm direction={:.0}deg speed={:.1}mm/s pressure={:.2} arc={:.0}deg",
                 p.turn,
                 p.length,
@@ -199,8 +241,8 @@ fn print_events(events: &[Event], json: bool) -> anyhow::Result<ExitCode> {
                 p.speed,
                 p.pressure,
                 p.arc_angle.to_degrees()
-            );
+            )?;
         }
     }
-    Ok(ExitCode::SUCCESS)
+    emit(&text)
 }

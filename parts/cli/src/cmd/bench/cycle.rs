@@ -7,8 +7,9 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use mca_runtime::clock::{mono_ns, set_low_timer_slack, sleep_until};
+use mca_runtime::clock::{mono_ns, set_fifo_priority, set_low_timer_slack, sleep_until};
 use mca_runtime::stats::percentile;
+use mca_runtime::thread::MAX_CATCH_UP;
 use mca_runtime::{RunOptions, run_part};
 
 use super::{emit, unique_prefix};
@@ -21,15 +22,22 @@ pub struct Args {
     /// Seconds per measurement.
     #[arg(long, default_value_t = 5.0)]
     seconds: f64,
+    /// SCHED_FIFO priority for both loops (0: normal scheduling). Without the privilege both
+    /// run normally, with a warning.
+    #[arg(long, default_value_t = 80)]
+    priority: i32,
 }
 
 const PERIOD_NS: u64 = 1_000_000;
 const SPIN_NS: u64 = 50_000;
 
 /// The bare loop: lateness of every wake-up, and the achieved rate.
-fn bare(seconds: f64) -> (Vec<u64>, f64) {
+fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
     std::thread::spawn(move || {
         set_low_timer_slack();
+        if priority > 0 {
+            let _ = set_fifo_priority(priority);
+        }
         let n = (seconds * 1e9 / PERIOD_NS as f64) as usize;
         let mut late = Vec::with_capacity(n);
         let mut deadline = mono_ns() + PERIOD_NS;
@@ -40,9 +48,13 @@ fn bare(seconds: f64) -> (Vec<u64>, f64) {
             late.push(t - deadline);
             last = t;
             deadline += PERIOD_NS;
+            // The same catch-up rule as the framework's periodic threads.
             let now = mono_ns();
             if now > deadline {
-                deadline += (now - deadline) / PERIOD_NS * PERIOD_NS;
+                let behind = (now - deadline) / PERIOD_NS;
+                if behind > MAX_CATCH_UP {
+                    deadline += behind * PERIOD_NS;
+                }
             }
         }
         let rate = (n - 1) as f64 / ((last - first) as f64 / 1e9);
@@ -52,16 +64,20 @@ fn bare(seconds: f64) -> (Vec<u64>, f64) {
     .unwrap_or_default()
 }
 
-fn framework(seconds: f64) -> anyhow::Result<mca_runtime::StatsSummary> {
-    let text = r#"[system]
+fn framework(seconds: f64, priority: i32) -> anyhow::Result<mca_runtime::StatsSummary> {
+    let prio = if priority > 0 { format!("priority = {priority}\n") } else { String::new() };
+    let text = format!(
+        r#"[system]
 name = "bench-cycle"
 [parts.rt.threads.main]
 cycle = "1ms"
 spin = "50us"
-[modules.plant]
+{prio}[modules.plant]
 type = "demo.plant"
 part = "rt"
-"#;
+"#
+    );
+    let text = text.as_str();
     let registry = crate::registry::registry()?;
     let sys = mca_config::load_str("bench-cycle.toml", text, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let opts = RunOptions {
@@ -74,8 +90,13 @@ part = "rt"
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let (late, base_rate) = bare(a.seconds);
-    let ours = framework(a.seconds)?;
+    let fifo = a.priority > 0 && std::thread::spawn(move || set_fifo_priority(a.priority).is_ok()).join().unwrap_or(false);
+    if a.priority > 0 && !fifo {
+        eprintln!("warning: SCHED_FIFO not permitted; both loops run with normal scheduling");
+    }
+    let priority = if fifo { a.priority } else { 0 };
+    let (late, base_rate) = bare(a.seconds, priority);
+    let ours = framework(a.seconds, priority)?;
     let b50 = percentile(&late, 0.5) as f64 / 1e3;
     let b99 = percentile(&late, 0.99) as f64 / 1e3;
     let rate_error = (ours.rate_hz - 1000.0).abs() / 1000.0;
@@ -92,6 +113,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             "rate_error": rate_error, "baseline_rate_error": base_rate_error,
             "overruns": ours.overruns, "cycles": ours.cycles, "baseline_cycles": late.len(),
             "mean_exec_us": ours.mean_exec_us,
+            "priority": priority,
             "target_met": met,
         }),
     );

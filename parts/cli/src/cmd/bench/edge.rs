@@ -73,6 +73,7 @@ cycle = "input"
 type = "bench.ping"
 part = "ping"
 params = {{ width = {width}, rounds = {rounds} }}
+
 [modules.echo]
 type = "bench.echo"
 part = "echo"
@@ -99,7 +100,8 @@ fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u6
     let dir = std::env::temp_dir().join(format!("mca-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("edge-{width}.toml"));
-    std::fs::write(&path, config(width, a.rounds + a.warmup))?;
+    // No limit on the ping side: a lost first round must not leave the run one short.
+    std::fs::write(&path, config(width, 0))?;
     let registry = crate::registry::registry()?;
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let path_s = path.display().to_string();

@@ -4,6 +4,7 @@
 
 use std::process::ExitCode;
 
+mod blackboard;
 mod cycle;
 mod edge;
 
@@ -19,6 +20,11 @@ enum Which {
     Edge(edge::Args),
     /// Lateness and rate of a 1 kHz framework thread vs a bare absolute-deadline loop.
     Cycle(cycle::Args),
+    /// Write and read latency of 64 B, 64 KiB and 4 MiB blackboards vs raw iceoryx2.
+    Blackboard(blackboard::Args),
+    /// The reader process of `bench blackboard` (started by it).
+    #[command(hide = true)]
+    BlackboardPeer(blackboard::PeerArgs),
     /// The raw iceoryx2 echo peer process of `bench edge` (started by it).
     #[command(hide = true)]
     RawEcho(edge::PeerArgs),
@@ -29,6 +35,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::Edge(a) => edge::run(a),
         Which::Cycle(a) => cycle::run(a),
         Which::RawEcho(a) => edge::raw_echo(a),
+        Which::Blackboard(a) => blackboard::run(a),
+        Which::BlackboardPeer(a) => blackboard::peer(a),
     }
 }
 

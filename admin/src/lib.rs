@@ -1,0 +1,193 @@
+//! The admin tool's client side: finds the parts running under a prefix, asks them for their
+//! graph, values, parameters and timing ([`Admin`]), and resolves user paths such as
+//! `pid.sensor_in.position` to the part that holds the module ([`Path`]).
+//!
+//! Parts answer through the introspection service of `mca_runtime::admin`; a part whose process
+//! lives but does not answer is reported as such, never hidden.
+
+mod path;
+
+use std::time::Duration;
+
+use mca_runtime::admin::{AdminRequest, AdminResponse};
+use mca_runtime::admin_transport::AdminClient;
+use mca_runtime::{Transport, TransportError};
+use serde::Serialize;
+use serde_json::Value;
+
+pub use path::Path;
+
+/// Why an admin call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum AdminError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The part answered with an error (unknown module, refused value, ...).
+    #[error("{0}")]
+    Refused(String),
+    /// The answer was not understood.
+    #[error("bad answer from part '{part}': {detail}")]
+    BadAnswer { part: String, detail: String },
+    /// No running part knows the module or the path.
+    #[error("{0}")]
+    NotFound(String),
+}
+
+/// A part seen on this host.
+#[derive(Debug, Clone, Serialize)]
+pub struct LivePart {
+    pub name: String,
+    pub pid: u32,
+    /// `running`, or `not answering` when the process lives but its admin service is silent.
+    pub state: String,
+    pub host: Option<String>,
+    pub system: Option<String>,
+    pub uptime_s: Option<f64>,
+    pub threads: Vec<Value>,
+}
+
+/// A handle on the running system of one prefix.
+pub struct Admin {
+    transport: Transport,
+    client: AdminClient,
+    timeout: Duration,
+    /// Module -> part, learned from the graph once (a module never moves while a system runs).
+    placed: std::cell::RefCell<std::collections::HashMap<String, String>>,
+}
+
+impl Admin {
+    pub fn new(prefix: &str) -> Result<Admin, AdminError> {
+        let transport = Transport::new(prefix)?;
+        let client = AdminClient::new(&transport)?;
+        Ok(Admin { transport, client, timeout: Duration::from_millis(1500), placed: Default::default() })
+    }
+
+    /// Sends one request to one part.
+    pub fn call(&self, part: &str, req: &AdminRequest) -> Result<Value, AdminError> {
+        let bytes = serde_json::to_vec(req).map_err(|e| AdminError::BadAnswer { part: part.into(), detail: e.to_string() })?;
+        let answer = self.client.call(part, &bytes, self.timeout)?;
+        let resp: AdminResponse = serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer { part: part.into(), detail: e.to_string() })?;
+        if resp.ok { Ok(resp.data) } else { Err(AdminError::Refused(resp.error.unwrap_or_default())) }
+    }
+
+    /// Every part whose admin node is alive, with its info (or `not answering`).
+    pub fn parts(&self) -> Vec<LivePart> {
+        let mut seen: Vec<(String, u32)> = self
+            .transport
+            .alive_nodes()
+            .into_iter()
+            .filter_map(|(pid, name)| name.strip_suffix("/admin").map(|p| (p.to_string(), pid)))
+            .collect();
+        seen.sort();
+        seen.dedup();
+        seen.into_iter()
+            .map(|(name, pid)| match self.call(&name, &AdminRequest::Info) {
+                Ok(info) => LivePart {
+                    pid,
+                    state: "running".into(),
+                    host: info["host"].as_str().map(str::to_string),
+                    system: info["system"].as_str().map(str::to_string),
+                    uptime_s: info["uptime_s"].as_f64(),
+                    threads: info["threads"].as_array().cloned().unwrap_or_default(),
+                    name,
+                },
+                Err(_) => LivePart { name, pid, state: "not answering".into(), host: None, system: None, uptime_s: None, threads: vec![] },
+            })
+            .collect()
+    }
+
+    /// The configured graph, from the first part that answers, with each part marked live or not.
+    pub fn graph(&self) -> Result<(Value, Vec<LivePart>), AdminError> {
+        let parts = self.parts();
+        let mut last = AdminError::NotFound(format!("no running parts under prefix '{}'", self.transport.prefix()));
+        for p in parts.iter().filter(|p| p.state == "running") {
+            match self.call(&p.name, &AdminRequest::Graph) {
+                Ok(g) => return Ok((g, parts)),
+                Err(e) => last = e,
+            }
+        }
+        Err(last)
+    }
+
+    /// The part running a module, suggesting near names when none does.
+    pub fn part_of(&self, module: &str) -> Result<String, AdminError> {
+        if let Some(p) = self.placed.borrow().get(module) {
+            return Ok(p.clone());
+        }
+        let (graph, parts) = self.graph()?;
+        let modules = graph["modules"].as_array().cloned().unwrap_or_default();
+        if let Some(m) = modules.iter().find(|m| m["name"] == module) {
+            let part = m["part"].as_str().unwrap_or_default().to_string();
+            if !parts.iter().any(|p| p.name == part && p.state == "running") {
+                return Err(AdminError::NotFound(format!("module '{module}' belongs to part '{part}', which is not running")));
+            }
+            self.placed.borrow_mut().insert(module.to_string(), part.clone());
+            return Ok(part);
+        }
+        let names: Vec<String> = modules.iter().filter_map(|m| m["name"].as_str().map(str::to_string)).collect();
+        let near = mca_core::near_names(module, names.iter().map(String::as_str));
+        let hint = if near.is_empty() { format!(" (modules: {})", names.join(", ")) } else { format!(" (did you mean {}?)", near.join(" or ")) };
+        Err(AdminError::NotFound(format!("no module '{module}' in the running system{hint}")))
+    }
+
+    /// Values of the edges a path names (a module, an edge, or one element).
+    pub fn values(&self, path: &Path) -> Result<Value, AdminError> {
+        let part = self.part_of(&path.module)?;
+        let data = self.call(&part, &AdminRequest::Values { module: path.module.clone(), edge: path.edge.clone() })?;
+        match &path.element {
+            None => Ok(data),
+            Some(el) => {
+                let edge = path.edge.clone().unwrap_or_default();
+                let elems = data["edges"][&edge].as_array().cloned().unwrap_or_default();
+                match elems.iter().find(|e| e["name"] == el.as_str()) {
+                    Some(e) => Ok(serde_json::json!({ "module": path.module, "part": part, "edge": edge, "element": e })),
+                    None => {
+                        let names: Vec<String> = elems.iter().filter_map(|e| e["name"].as_str().map(str::to_string)).collect();
+                        let near = mca_core::near_names(el, names.iter().map(String::as_str));
+                        let hint = if near.is_empty() { format!(" (elements: {})", names.join(", ")) } else { format!(" (did you mean {}?)", near.join(" or ")) };
+                        Err(AdminError::NotFound(format!("no element '{el}' in {}.{edge}{hint}", path.module)))
+                    }
+                }
+            }
+        }
+    }
+
+    /// A module's parameters.
+    pub fn params(&self, module: &str) -> Result<Value, AdminError> {
+        let part = self.part_of(module)?;
+        self.call(&part, &AdminRequest::Params { module: module.to_string() })
+    }
+
+    /// Sets a parameter (`module.param`), returning the value the module now has.
+    pub fn set(&self, module: &str, name: &str, value: &str) -> Result<Value, AdminError> {
+        let part = self.part_of(module)?;
+        self.call(&part, &AdminRequest::SetParam { module: module.into(), name: name.into(), value: value.into() })
+    }
+
+    /// Timing of every thread of every running part.
+    pub fn stats(&self) -> Vec<(LivePart, Result<Value, AdminError>)> {
+        self.parts()
+            .into_iter()
+            .map(|p| {
+                let s = if p.state == "running" { self.call(&p.name, &AdminRequest::Stats) } else { Err(AdminError::NotFound("not answering".into())) };
+                (p, s)
+            })
+            .collect()
+    }
+
+    /// A text request to a module (the dialog manager's utterances).
+    pub fn request(&self, module: &str, text: &str) -> Result<String, AdminError> {
+        let part = self.part_of(module)?;
+        let v = self.call(&part, &AdminRequest::Request { module: module.into(), text: text.into() })?;
+        Ok(v["answer"].as_str().unwrap_or_default().to_string())
+    }
+
+    /// Modules of a type in the running system (e.g. the dialog manager).
+    pub fn modules_of_type(&self, type_name: &str) -> Result<Vec<String>, AdminError> {
+        let (graph, _) = self.graph()?;
+        Ok(graph["modules"]
+            .as_array()
+            .map(|ms| ms.iter().filter(|m| m["type"] == type_name).filter_map(|m| m["name"].as_str().map(str::to_string)).collect())
+            .unwrap_or_default())
+    }
+}

@@ -1,0 +1,135 @@
+//! Which edges cross which way: both bridges of a pair derive the same lists from the same config,
+//! so a sample on the wire names its edge by index, never by string, and each side builds the
+//! iceoryx2 service name under its own prefix (the two hosts' prefixes may differ).
+
+use std::collections::BTreeSet;
+
+use mca_config::{Host, System};
+use mca_core::EdgeKind;
+use mca_runtime::wiring::service_name;
+
+/// One output edge carried from one host to another.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CrossEdge {
+    /// Producer module name.
+    pub module: String,
+    pub kind: EdgeKind,
+    /// Elements per sample.
+    pub width: usize,
+}
+
+impl CrossEdge {
+    /// The iceoryx2 service of this edge under a host's own prefix.
+    pub fn service(&self, prefix: &str, system: &str) -> String {
+        service_name(prefix, system, &self.module, self.kind)
+    }
+}
+
+/// The edges one host sends to one peer, in the order both derive.
+#[derive(Debug, Clone)]
+pub struct Direction {
+    pub from: String,
+    pub to: String,
+    pub edges: Vec<CrossEdge>,
+}
+
+impl Direction {
+    /// A digest of the edge list, exchanged at connect so bridges started from different configs
+    /// refuse each other instead of mixing up edge indices. FNV-1a: a checksum, not security.
+    pub fn layout(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |b: &[u8]| {
+            for &x in b {
+                h ^= u64::from(x);
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        eat(self.from.as_bytes());
+        eat(b"->");
+        eat(self.to.as_bytes());
+        for e in &self.edges {
+            eat(format!("|{}.{}:{}", e.module, e.kind, e.width).as_bytes());
+        }
+        h
+    }
+}
+
+/// What one host's bridge does.
+#[derive(Debug, Clone)]
+pub struct BridgePlan {
+    pub system: String,
+    pub host: Host,
+    /// To each peer that consumes something of ours (one dialled link each).
+    pub outgoing: Vec<(Host, Direction)>,
+    /// From each peer that produces something we consume (one accepted link each).
+    pub incoming: Vec<(Host, Direction)>,
+}
+
+/// Why a bridge plan cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The host is not in the config.
+    #[error("no host '{name}' in this system (hosts: {known})")]
+    UnknownHost { name: String, known: String },
+}
+
+/// Every (producer host, consumer host, edge) that crosses hosts, sorted and without repeats.
+/// Parts without a host are not bridged: they run on whichever machine starts them unfiltered.
+fn crossings(sys: &System) -> BTreeSet<(String, String, String, u8, usize)> {
+    let mut set = BTreeSet::new();
+    for c in &sys.connections {
+        let (from, to) = (&sys.modules[c.from_module], &sys.modules[c.to_module]);
+        let (Some(hf), Some(ht)) = (&sys.parts[from.part].host, &sys.parts[to.part].host) else { continue };
+        if hf != ht {
+            let width = from.interface.edge(c.from_kind).width();
+            set.insert((hf.clone(), ht.clone(), from.name.clone(), kind_index(c.from_kind), width));
+        }
+    }
+    set
+}
+
+fn kind_index(k: EdgeKind) -> u8 {
+    match k {
+        EdgeKind::ControlIn => 0,
+        EdgeKind::ControlOut => 1,
+        EdgeKind::SensorIn => 2,
+        EdgeKind::SensorOut => 3,
+    }
+}
+
+const KINDS: [EdgeKind; 4] = [EdgeKind::ControlIn, EdgeKind::ControlOut, EdgeKind::SensorIn, EdgeKind::SensorOut];
+
+fn direction(sys: &System, from: &str, to: &str) -> Direction {
+    let edges = crossings(sys)
+        .into_iter()
+        .filter(|(f, t, ..)| f == from && t == to)
+        .map(|(_, _, module, k, width)| CrossEdge { module, kind: KINDS[usize::from(k)], width })
+        .collect();
+    Direction { from: from.to_string(), to: to.to_string(), edges }
+}
+
+/// Whether any edge crosses hosts (the launcher starts a bridge only then).
+pub fn has_crossings(sys: &System) -> bool {
+    !crossings(sys).is_empty()
+}
+
+/// The plan of `host`'s bridge.
+pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
+    let me = sys.hosts.iter().find(|h| h.name == host).ok_or_else(|| PlanError::UnknownHost {
+        name: host.to_string(),
+        known: sys.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", "),
+    })?;
+    let mut outgoing = Vec::new();
+    let mut incoming = Vec::new();
+    for peer in sys.hosts.iter().filter(|h| h.name != host) {
+        let out = direction(sys, host, &peer.name);
+        if !out.edges.is_empty() {
+            outgoing.push((peer.clone(), out));
+        }
+        let inc = direction(sys, &peer.name, host);
+        if !inc.edges.is_empty() {
+            incoming.push((peer.clone(), inc));
+        }
+    }
+    Ok(BridgePlan { system: sys.name.clone(), host: me.clone(), outgoing, incoming })
+}

@@ -1,0 +1,105 @@
+//! `mca language`: checking DFA files and running words through the project's DFA.
+
+use crate::util::{mca, root};
+
+fn run(args: &[&str]) -> (bool, String) {
+    let out = match mca().args(args).current_dir(root()).output() {
+        Ok(o) => o,
+        Err(e) => panic!("cannot start mca: {e}"),
+    };
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.success(), text)
+}
+
+#[test]
+fn the_project_dfa_checks_clean() {
+    let (ok, out) = run(&[
+        "language",
+        "check",
+        "--strict",
+        "config/language/tactile.dfa",
+    ]);
+    assert!(ok, "{out}");
+    assert!(out.contains("25 states"), "{out}");
+    assert!(!out.contains("warning"), "{out}");
+}
+
+#[test]
+fn the_thesis_excerpt_checks_with_warnings_at_their_lines() {
+    let f = "modules/language/tests/data/thesis-excerpt.dfa";
+    let (ok, out) = run(&["language", "check", f]);
+    assert!(ok, "{out}");
+    assert!(
+        out.contains(&format!("{f}:65: warning: symbol 'dir' is not in SIGMA")),
+        "{out}"
+    );
+    let (ok, _) = run(&["language", "check", "--strict", f]);
+    assert!(!ok, "--strict fails on warnings");
+}
+
+#[test]
+fn errors_name_file_and_line_and_fail() {
+    let dir = std::env::temp_dir().join(format!("mca-language-cli-{}", std::process::id()));
+    assert!(std::fs::create_dir_all(&dir).is_ok());
+    let bad = dir.join("bad.dfa");
+    let text = "*****\nDFA-File 1.0\n*****\nS:\n3\nSIGMA:\na\nSTART:\n0\nDELTA:\n0,a=1\n0,a=2\n";
+    assert!(std::fs::write(&bad, text).is_ok());
+    let path = bad.display().to_string();
+    let (ok, out) = run(&["language", "check", &path]);
+    assert!(!ok);
+    assert!(
+        out.contains(&format!(
+            "{path}:12: state 0 has two transitions for 'a' (first at line 11)"
+        )),
+        "{out}"
+    );
+    let (ok, out) = run(&["language", "run", &path, "--word", "a"]);
+    assert!(!ok, "run refuses an invalid file: {out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_word_prints_its_states_and_commands() {
+    let (ok, out) = run(&[
+        "language",
+        "run",
+        "config/language/tactile.dfa",
+        "--word",
+        "@ h dir e & t line(10,10,40,50) e prismatic5(p=2.5,v=1.2) object c",
+    ]);
+    assert!(ok, "{out}");
+    for want in [
+        "0 --@--> 1",
+        "command direct_tcp (6)",
+        "mode direct_tcp",
+        "dir ignored in state 2 (direct mode)",
+        "command exit (2)",
+        "command translate (11) dx=0.0600 dy=0.0800 length=0.1000",
+        "command grasp (5) type=prismatic5 force=2.5000 speed=1.2000 object=c",
+        "end in state 0",
+    ] {
+        assert!(out.contains(want), "missing '{want}' in:\n{out}");
+    }
+}
+
+#[test]
+fn a_lone_grasp_symbol_acts_when_its_time_runs_out() {
+    let (ok, out) = run(&[
+        "language",
+        "run",
+        "config/language/tactile.dfa",
+        "--word",
+        "hook q",
+    ]);
+    assert!(ok, "{out}");
+    assert!(
+        out.contains("error: no transition for q in state 11; state unchanged"),
+        "{out}"
+    );
+    assert!(out.contains("state 11: no further input in time"), "{out}");
+    assert!(out.contains("command grasp (5) type=hook"), "{out}");
+}
