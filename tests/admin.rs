@@ -89,6 +89,20 @@ fn ls_graph_show_set_and_stats_on_a_running_system() {
     assert_eq!(cycle_of("controller"), Some(10000.0));
     assert_eq!(cycle_of("supervisor"), Some(100000.0));
 
+    // Blackboards: the plant's trace, written every 100 ms, read by the supervisor.
+    let bb: serde_json::Value = serde_json::from_slice(&admin(&p, &["bb", "ls", "--json"]).stdout).expect("json");
+    let trace = bb.as_array().and_then(|a| a.iter().find(|b| b["name"] == "trace")).cloned().unwrap_or_else(|| panic!("{bb}"));
+    assert_eq!(trace["size"], 16000);
+    assert_eq!((trace["writers"].as_u64(), trace["readers"].as_u64()), (Some(1), Some(1)), "{trace}");
+    let v1 = trace["version"].as_u64().unwrap_or(0);
+    std::thread::sleep(Duration::from_millis(500));
+    let again: serde_json::Value = serde_json::from_slice(&admin(&p, &["bb", "show", "trace", "--json"]).stdout).expect("json");
+    assert!(again[0]["version"].as_u64().unwrap_or(0) > v1, "{again}");
+    assert!(again[0]["age_ms"].as_f64().is_some_and(|a| a < 1000.0), "{again}");
+    assert_eq!(g["blackboards"][0]["writer"], "slide.trace");
+    let o = admin(&p, &["bb", "show", "trac"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("trace"), "{}", String::from_utf8_lossy(&o.stderr));
+
     drop(run);
 }
 

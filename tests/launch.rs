@@ -27,11 +27,12 @@ fn three_parts_run_at_their_own_rates_and_exchange_values() {
     let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &["--duration", "4"]);
     let (code, out) = run.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{out}");
-    // 4 s at 1 kHz, 100 Hz and 10 Hz; generous bounds for a loaded 2-core machine.
+    // 4 s at 1 kHz, 100 Hz and 10 Hz; generous bounds for a loaded 2-core machine (parts stop
+    // one after the other, upper first, so the plant runs a little longer than 4 s).
     let (plant, ctrl, sup) = (cycles_of(&out, "plant"), cycles_of(&out, "controller"), cycles_of(&out, "supervisor"));
-    assert!((2000..=4200).contains(&plant), "plant ran {plant} cycles\n{out}");
-    assert!((200..=420).contains(&ctrl), "controller ran {ctrl} cycles\n{out}");
-    assert!((20..=42).contains(&sup), "supervisor ran {sup} cycles\n{out}");
+    assert!((2000..=5000).contains(&plant), "plant ran {plant} cycles\n{out}");
+    assert!((200..=500).contains(&ctrl), "controller ran {ctrl} cycles\n{out}");
+    assert!((20..=50).contains(&sup), "supervisor ran {sup} cycles\n{out}");
     // The supervisor saw the plant's position (crossing two part boundaries) and it followed.
     let reports: Vec<&str> = out.lines().filter(|l| l.starts_with("[supervisor]") && l.contains("position=")).collect();
     assert!(reports.len() >= 2, "{out}");
@@ -146,8 +147,13 @@ fn graph_formats_show_every_module_and_edge() {
             assert!(s.contains(m), "{format} lacks {m}:\n{s}");
         }
         match format {
-            "dot" => assert!(s.contains("subgraph cluster_part_plant") && s.contains("cluster_group_controller_axis") && s.matches(" -> ").count() == 4, "{s}"),
-            "mermaid" => assert!(s.contains("subgraph part_plant") && s.matches("==>").count() == 4, "{s}"),
+            "dot" => {
+                assert!(s.contains("subgraph cluster_part_plant") && s.contains("cluster_group_controller_axis"), "{s}");
+                // Four data edges, and the trace blackboard with its writer and reader.
+                assert_eq!(s.matches(", color=").count(), 4, "{s}");
+                assert!(s.contains("bb_trace [shape=cylinder") && s.contains("slide -> bb_trace") && s.contains("bb_trace -> setpoints"), "{s}");
+            }
+            "mermaid" => assert!(s.contains("subgraph part_plant") && s.matches("==>").count() == 4 && s.contains("bb_trace"), "{s}"),
             "json" => {
                 let v: serde_json::Value = serde_json::from_str(&s).expect("json");
                 assert_eq!(v["edges"].as_array().map(Vec::len), Some(4));

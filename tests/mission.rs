@@ -34,3 +34,51 @@ fn text_output_names_the_outcome() {
     assert!(text.contains("completed: true"), "{text}");
     assert!(text.contains("gesture_cup_top"), "{text}");
 }
+
+/// The launched robot demo (three parts, 1 kHz and 10 Hz) performs the bottle mission from
+/// its scripted tactile commands: every task starts, finishes, and the robot ends holding the
+/// bottle.
+#[test]
+fn launched_robot_demo_performs_the_bottle_mission() {
+    let prefix = format!("t-robot-demo-{}", std::process::id());
+    let out = mca()
+        .arg("launch")
+        .arg(crate::util::root().join("config/robot-demo.toml"))
+        .args(["--prefix", &prefix, "--duration", "25"])
+        .env("MCA_LOG", "info")
+        .output()
+        .expect("mca launch runs");
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "launch failed:\n{text}");
+    let count = |needle: &str| text.lines().filter(|l| l.contains(needle)).count();
+    for part in ["robot", "planning", "dialog"] {
+        assert!(text.contains(&format!("part {part} stopped")), "{part} did not stop cleanly:\n{text}");
+    }
+    let script: Vec<&str> = text.lines().filter(|l| l.contains("script: command ") && l.contains(" on the tac MMI: ")).collect();
+    assert_eq!(script.len(), 7, "the script sent every command:\n{text}");
+    for task in ["startrarm", "move_tcp", "gesture_prismatic5"] {
+        assert!(count(&format!("task {task} started (instance")) >= 1, "{task} never started:\n{text}");
+        assert!(count(&format!("task {task} done (instance")) >= 1, "{task} never finished:\n{text}");
+    }
+    assert_eq!(count(" started (instance"), 7, "{text}");
+    assert_eq!(count(" done (instance"), 7, "{text}");
+    assert_eq!(count(" aborted (instance") + count(" failed (instance") + count(" timed out (instance"), 0, "{text}");
+    assert!(text.contains("script: all 7 commands ended, 7 of them done"), "{text}");
+    assert!(text.contains("robot holds the bottle"), "{text}");
+}
+
+#[test]
+fn robot_demo_config_checks() {
+    let out = mca()
+        .arg("check")
+        .arg(crate::util::root().join("config/robot-demo.toml"))
+        .output()
+        .expect("mca check runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("3 parts") && text.contains("6 modules"), "{text}");
+}

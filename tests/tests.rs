@@ -3,6 +3,8 @@
 
 // The admin tool against a running system, and its terminal UI.
 mod admin;
+// The TCP bridge between hosts: values cross, restarts, certificates, bad input.
+mod bridge;
 // The framework core: launch, rates, stale inputs, restarts, config errors, graphs.
 mod launch;
 mod util;

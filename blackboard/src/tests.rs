@@ -440,3 +440,22 @@ fn pattern_modules_run_through_bindings() -> TestResult {
     Ok(())
 }
 
+
+#[test]
+fn bench_loops_measure_both_sides() -> TestResult {
+    use crate::bench::{self, Impl};
+    let p = prefix("bench");
+    for which in [Impl::Raw, Impl::Ours] {
+        let ready = AtomicBool::new(false);
+        let (w, r) = std::thread::scope(|s| {
+            let reader = s.spawn(|| bench::reader(&p, which, 4096, 200, Duration::from_secs(30), || ready.store(true, Ordering::SeqCst)));
+            let w = bench::writer(&p, which, 4096, 200, Duration::from_micros(200), || ready.load(Ordering::SeqCst));
+            (w, reader.join())
+        });
+        let w = w?;
+        let r = r.map_err(|_| "reader thread panicked")??;
+        assert_eq!(w.len(), 200, "{which:?}: one latency per write");
+        assert!(!r.is_empty() && r.len() <= 200, "{which:?}: one latency per version seen, got {}", r.len());
+    }
+    Ok(())
+}

@@ -8,6 +8,11 @@ use rand_distr::{Distribution, Normal};
 /// `m x'' = f - b x'`, integrated semi-implicitly at the thread's cycle time, position limited
 /// to `[-limit, limit]`. Sensor output carries position and velocity with Gaussian noise.
 pub struct Plant {
+    /// Positions and velocities of the last [`TRACE_LEN`] cycles, written to the `trace`
+    /// blackboard every [`TRACE_EVERY`] cycles when the config binds it.
+    trace: Vec<[f64; 2]>,
+    trace_at: usize,
+    trace_out: Option<Box<dyn BlackboardWriter>>,
     mass: f64,
     damping: f64,
     limit: f64,
@@ -16,6 +21,12 @@ pub struct Plant {
     x: f64,
     v: f64,
 }
+
+/// Samples in the trace blackboard (one second at 1 kHz).
+pub const TRACE_LEN: usize = 1000;
+/// Bytes of the trace blackboard: TRACE_LEN (position, velocity) pairs of f64, oldest first.
+pub const TRACE_BYTES: usize = TRACE_LEN * 16;
+const TRACE_EVERY: u64 = 100;
 
 const F_IN: usize = 0;
 const X_OUT: usize = 0;
@@ -35,6 +46,9 @@ pub fn descriptor() -> ModuleDescriptor {
         build: |p| {
             let noise = Normal::new(0.0, p.f64("noise")?).map_err(|e| BuildError::Invalid(e.to_string()))?;
             Ok(Box::new(Plant {
+                trace: vec![[0.0; 2]; TRACE_LEN],
+                trace_at: 0,
+                trace_out: None,
                 mass: p.f64("mass")?,
                 damping: p.f64("damping")?,
                 limit: p.f64("limit")?,
@@ -52,6 +66,12 @@ impl Module for Plant {
         Interface::new()
             .control_in(EdgeSpec::default().with("force", "N"))
             .sensor_out(EdgeSpec::default().with("position", "m").with("velocity", "m/s"))
+            .writes("trace", TRACE_BYTES)
+    }
+
+    fn attach(&mut self, bb: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
+        self.trace_out = Some(bb.writer("trace")?);
+        Ok(())
     }
 
     fn sense(&mut self, c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
@@ -67,6 +87,19 @@ impl Module for Plant {
         let n = self.noise.sample(&mut self.rng);
         io.sensor_out.set(X_OUT, self.x + n);
         io.sensor_out.set(V_OUT, self.v);
+        self.trace[self.trace_at] = [self.x + n, self.v];
+        self.trace_at = (self.trace_at + 1) % TRACE_LEN;
+        if c.count % TRACE_EVERY == TRACE_EVERY - 1
+            && let Some(w) = self.trace_out.as_mut()
+        {
+            let (older, newer) = self.trace.split_at(self.trace_at);
+            w.write(&mut |area: &mut [u8]| {
+                let ordered = newer.iter().chain(older).flat_map(|p| p.iter());
+                for (chunk, v) in area.chunks_exact_mut(8).zip(ordered) {
+                    chunk.copy_from_slice(&v.to_ne_bytes());
+                }
+            })?;
+        }
         Ok(())
     }
 

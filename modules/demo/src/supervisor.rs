@@ -11,6 +11,15 @@ pub struct Supervisor {
     hold: f64,
     log: bool,
     step: u64,
+    trace: Option<Box<dyn BlackboardReader>>,
+}
+
+/// Peak speed over the plant's last second, from its `trace` blackboard (pairs of f64).
+fn peak_speed(bytes: &[u8]) -> f64 {
+    bytes
+        .chunks_exact(16)
+        .map(|pair| f64::from_ne_bytes(pair[8..16].try_into().unwrap_or([0; 8])).abs())
+        .fold(0.0, f64::max)
 }
 
 pub fn descriptor() -> ModuleDescriptor {
@@ -30,6 +39,7 @@ pub fn descriptor() -> ModuleDescriptor {
                 hold: p.f64("hold")?,
                 log: p.bool("log")?,
                 step: u64::MAX,
+                trace: None,
             }))
         },
     }
@@ -41,6 +51,12 @@ impl Module for Supervisor {
             .sensor_in(EdgeSpec::default().with("position", "m"))
             .sensor_out(EdgeSpec::default().with("error", "m"))
             .control_out(EdgeSpec::default().with("setpoint", "m"))
+            .reads("trace")
+    }
+
+    fn attach(&mut self, bb: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
+        self.trace = Some(bb.reader("trace")?);
+        Ok(())
     }
 
     fn sense(&mut self, _c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
@@ -60,7 +76,11 @@ impl Module for Supervisor {
                 tracing::warn!(t = sec, setpoint = sp, "position input is stale");
             } else {
                 let x = io.sensor_in.get(0);
-                tracing::info!("t={sec:>3}s setpoint={sp:+.3} m position={x:+.3} m error={:+.3} m", sp - x);
+                let trace = match self.trace.as_mut().and_then(|r| r.latest()) {
+                    Some(v) => format!(" peak_speed={:.3} m/s (trace v{} {:.0} ms old)", peak_speed(v.bytes), v.version, v.age.as_secs_f64() * 1e3),
+                    None => String::new(),
+                };
+                tracing::info!("t={sec:>3}s setpoint={sp:+.3} m position={x:+.3} m error={:+.3} m{trace}", sp - x);
             }
         }
         self.step = step;

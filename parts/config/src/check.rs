@@ -14,6 +14,9 @@ use crate::source::{Parsed, Source};
 
 /// Default stale timeout in producer cycles.
 const STALE_CYCLES: u32 = 3;
+/// Floor of the default stale timeout: a fast producer on a loaded, non-real-time host misses a
+/// few ms now and then; a config that needs faster detection sets `stale_after` per edge.
+const STALE_MIN: Duration = Duration::from_millis(10);
 /// Stale timeout for producers without a period (input-triggered threads).
 const STALE_UNTIMED: Duration = Duration::from_secs(1);
 /// Bound on group nesting when resolving exposed elements (guards against cycles).
@@ -194,6 +197,7 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
         groups,
         modules,
         connections: Vec::new(),
+        blackboards: Vec::new(),
     };
 
     // Exposed group elements, resolved now that modules exist.
@@ -208,6 +212,9 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
         }
     }
     check_single_driver(&mut ck, &sys);
+    let mut seen = HashMap::new();
+    let raw_boards = gather(&mut ck, files, "blackboard", |f| &f.raw.blackboards, &mut seen);
+    check_blackboards(&mut ck, &mut sys, &raw_boards);
     order_threads(&mut ck, &mut sys);
 
     if ck.errors.is_empty() {
@@ -671,7 +678,7 @@ fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, Ra
     for ((fm, tm), pairs) in by_pair {
         let producer = &sys.modules[fm];
         let period = sys.parts[producer.part].threads[producer.thread].trigger.period();
-        let stale_after = stale_override.unwrap_or_else(|| period.map_or(STALE_UNTIMED, |p| p * STALE_CYCLES));
+        let stale_after = stale_override.unwrap_or_else(|| period.map_or(STALE_UNTIMED, |p| (p * STALE_CYCLES).max(STALE_MIN)));
         sys.connections.push(Connection {
             from_module: fm,
             from_kind: fk,
@@ -683,6 +690,51 @@ fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, Ra
             text: text.clone(),
             loc: from_loc.clone(),
         });
+    }
+}
+
+fn check_blackboards(ck: &mut Checker<'_>, sys: &mut System, raw: &[Named<'_, crate::raw::RawBlackboard>]) {
+    let mut bound: HashMap<(ModuleId, String, bool), String> = HashMap::new();
+    for b in raw {
+        let mut port = |ck: &mut Checker<'_>, s: &Spanned<String>, writes: bool| -> Option<(ModuleId, String, usize)> {
+            let loc = b.src.loc(s.span().start);
+            let Some((m, p)) = s.get_ref().split_once('.') else {
+                ck.invalid(loc, format!("'{}' is not MODULE.PORT", s.get_ref()));
+                return None;
+            };
+            let Some(mid) = sys.module_by_name(m) else {
+                let known: Vec<String> = sys.modules.iter().map(|m| m.name.clone()).collect();
+                ck.err(loc, unknown("module", m, &known));
+                return None;
+            };
+            let iface = &sys.modules[mid].interface;
+            let ports = if writes { &iface.writes } else { &iface.reads };
+            let Some(decl) = ports.iter().find(|x| x.port == p) else {
+                let names: Vec<String> = ports.iter().map(|x| x.port.clone()).collect();
+                let what = if writes { "blackboard writer port" } else { "blackboard reader port" };
+                ck.err(loc, unknown(what, &format!("{m}.{p}"), &names.iter().map(|n| format!("{m}.{n}")).collect::<Vec<_>>()));
+                return None;
+            };
+            if let Some(other) = bound.insert((mid, p.to_string(), writes), b.name.clone()) {
+                ck.invalid(loc, format!("port {m}.{p} is bound to blackboard '{other}' already"));
+                return None;
+            }
+            Some((mid, p.to_string(), decl.size))
+        };
+        let writer = port(ck, &b.value.writer, true);
+        let readers: Vec<(ModuleId, String)> = b.value.readers.iter().filter_map(|r| port(ck, r, false).map(|(m, p, _)| (m, p))).collect();
+        if let Some((wm, wp, size)) = writer {
+            if size == 0 {
+                ck.invalid(b.loc.clone(), format!("blackboard '{}': the writer declares size 0", b.name));
+            }
+            sys.blackboards.push(crate::graph::Blackboard {
+                name: b.name.clone(),
+                description: b.value.description.clone(),
+                size,
+                writer: (wm, wp),
+                readers,
+            });
+        }
     }
 }
 

@@ -20,6 +20,19 @@ pub struct System {
     pub groups: Vec<Group>,
     pub modules: Vec<ModuleInst>,
     pub connections: Vec<Connection>,
+    pub blackboards: Vec<Blackboard>,
+}
+
+/// A named blackboard with its writer and readers.
+#[derive(Debug, Clone)]
+pub struct Blackboard {
+    pub name: String,
+    pub description: String,
+    /// Bytes, as the writer declared.
+    pub size: usize,
+    /// (module, port) of the writer.
+    pub writer: (ModuleId, String),
+    pub readers: Vec<(ModuleId, String)>,
 }
 
 #[derive(Debug, Clone)]
@@ -237,6 +250,22 @@ impl System {
             .enumerate()
             .filter(move |(_, p)| host.is_none() || p.host.as_deref() == host)
             .map(|(i, _)| i)
+    }
+
+    /// Blackboard bindings of a module: (port, blackboard name, size, writes?).
+    pub fn blackboard_ports(&self, module: ModuleId) -> Vec<(String, String, usize, bool)> {
+        let mut out = Vec::new();
+        for b in &self.blackboards {
+            if b.writer.0 == module {
+                out.push((b.writer.1.clone(), b.name.clone(), b.size, true));
+            }
+            for (m, port) in &b.readers {
+                if *m == module {
+                    out.push((port.clone(), b.name.clone(), b.size, false));
+                }
+            }
+        }
+        out
     }
 
     /// Connections whose producer runs in another part than the consumer.

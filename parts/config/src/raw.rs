@@ -24,6 +24,21 @@ pub struct RawFile {
     pub modules: BTreeMap<Spanned<String>, Spanned<RawModule>>,
     #[serde(default)]
     pub edges: Vec<Spanned<RawEdge>>,
+    #[serde(default)]
+    pub blackboards: BTreeMap<Spanned<String>, Spanned<RawBlackboard>>,
+}
+
+/// A named shared-memory area, bound to a writer port and reader ports of modules.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBlackboard {
+    #[serde(default)]
+    pub description: String,
+    /// `MODULE.PORT` of the one writer (its declaration gives the size).
+    pub writer: Spanned<String>,
+    /// `MODULE.PORT` of every reader, in any part of the host.
+    #[serde(default)]
+    pub readers: Vec<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -102,6 +102,13 @@ fn text(sys: &System, state: &dyn Fn(&str) -> String) -> String {
         }
         let _ = pi;
     }
+    if !sys.blackboards.is_empty() {
+        let _ = writeln!(out, "  blackboards");
+        for b in &sys.blackboards {
+            let readers: Vec<String> = b.readers.iter().map(|(m, p)| format!("{}.{p}", sys.modules[*m].name)).collect();
+            let _ = writeln!(out, "    {} ({} bytes): {}.{} -> [{}]", b.name, b.size, sys.modules[b.writer.0].name, b.writer.1, readers.join(", "));
+        }
+    }
     let _ = writeln!(out, "  edges");
     for c in &sys.connections {
         let cross = if sys.is_cross_part(c) { " (between parts)" } else { "" };
@@ -156,6 +163,13 @@ fn dot(sys: &System, state: &dyn Fn(&str) -> String) -> String {
             elements(sys, c)
         );
     }
+    for b in &sys.blackboards {
+        let _ = writeln!(out, "  bb_{} [shape=cylinder, label=\"blackboard {}\\n{} bytes\"];", id(&b.name), b.name, b.size);
+        let _ = writeln!(out, "  {} -> bb_{} [style=dashed, label=\"{}\"];", id(&sys.modules[b.writer.0].name), id(&b.name), b.writer.1);
+        for (m, p) in &b.readers {
+            let _ = writeln!(out, "  bb_{} -> {} [style=dashed, label=\"{p}\"];", id(&b.name), id(&sys.modules[*m].name));
+        }
+    }
     let _ = writeln!(out, "}}");
     out
 }
@@ -191,6 +205,13 @@ fn mermaid(sys: &System, state: &dyn Fn(&str) -> String) -> String {
             id(&sys.modules[c.to_module].name)
         );
     }
+    for b in &sys.blackboards {
+        let _ = writeln!(out, "  bb_{}[(\"blackboard {}\")]", id(&b.name), b.name);
+        let _ = writeln!(out, "  {} -.->|{}| bb_{}", id(&sys.modules[b.writer.0].name), b.writer.1, id(&b.name));
+        for (m, p) in &b.readers {
+            let _ = writeln!(out, "  bb_{} -.->|{p}| {}", id(&b.name), id(&sys.modules[*m].name));
+        }
+    }
     out
 }
 
@@ -215,6 +236,14 @@ pub struct JsonSystem {
     pub groups: Vec<JsonGroup>,
     pub modules: Vec<JsonModule>,
     pub edges: Vec<JsonEdge>,
+    pub blackboards: Vec<JsonBlackboard>,
+}
+#[derive(Serialize)]
+pub struct JsonBlackboard {
+    pub name: String,
+    pub size: usize,
+    pub writer: String,
+    pub readers: Vec<String>,
 }
 #[derive(Serialize)]
 pub struct JsonPart {
@@ -306,6 +335,16 @@ pub fn json(sys: &System) -> JsonSystem {
                     .iter()
                     .map(|(s, v)| (s.name.clone(), serde_json::to_value(v).unwrap_or_default()))
                     .collect(),
+            })
+            .collect(),
+        blackboards: sys
+            .blackboards
+            .iter()
+            .map(|b| JsonBlackboard {
+                name: b.name.clone(),
+                size: b.size,
+                writer: format!("{}.{}", sys.modules[b.writer.0].name, b.writer.1),
+                readers: b.readers.iter().map(|(m, p)| format!("{}.{p}", sys.modules[*m].name)).collect(),
             })
             .collect(),
         edges: sys

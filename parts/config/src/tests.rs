@@ -40,8 +40,10 @@ fn a_valid_system_resolves_edges_and_orders() {
     assert_eq!(sys.connections.len(), 2);
     assert_eq!(sys.connections[0].pairs, vec![(0, 0), (1, 1)]);
     assert!(sys.is_cross_part(&sys.connections[0]));
-    // Default stale timeout: three producer cycles (plant runs at 1 ms).
-    assert_eq!(sys.connections[0].stale_after.as_millis(), 3);
+    // Default stale timeout: three producer cycles, at least 10 ms (the plant runs at 1 ms).
+    assert_eq!(sys.connections[0].stale_after.as_millis(), 10);
+    // The controller runs at 10 ms: three cycles.
+    assert_eq!(sys.connections[1].stale_after.as_millis(), 30);
 }
 
 #[test]

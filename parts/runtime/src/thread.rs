@@ -93,6 +93,8 @@ pub struct ThreadRunner {
     count: u64,
     /// Modules whose sense pass failed this cycle (reused to keep the cycle allocation-free).
     skip: Vec<bool>,
+    /// The blackboards of this thread's modules, when any module has blackboard ports.
+    boards: Option<mca_blackboard::BlackboardSet>,
 }
 
 impl ThreadRunner {
@@ -123,8 +125,10 @@ impl ThreadRunner {
         let cycle_ns = plan.trigger.period().map_or(0, |d| d.as_nanos() as u64);
         let stats = ThreadStats::new(&plan.part, &plan.name, cycle_ns);
         let slot_cache = vec![SlotData::default(); plan.slot_inputs.len()];
+        let mut plan = plan;
+        let boards = attach_blackboards(&mut plan, transport.prefix())?;
         Ok((
-            ThreadRunner { skip: vec![false; plan.modules.len()], plan, bufs, pubs, subs, slot_cache, stats, shared, stop, failed, commands, t0_ns, count: 0 },
+            ThreadRunner { skip: vec![false; plan.modules.len()], boards, plan, bufs, pubs, subs, slot_cache, stats, shared, stop, failed, commands, t0_ns, count: 0 },
             node,
         ))
     }
@@ -222,6 +226,9 @@ impl ThreadRunner {
             }
             for s in &self.subs {
                 s.refresh();
+            }
+            if let Some(b) = &self.boards {
+                b.refresh();
             }
         }
         if now - *last_stats > SNAPSHOT_NS {
@@ -437,6 +444,31 @@ impl ThreadRunner {
             publish_module(m, b, due_ns, every_cycle, &mut self.pubs);
         }
     }
+}
+
+/// Hands every module with blackboard ports its handles (on the module's own thread).
+fn attach_blackboards(plan: &mut ThreadPlan, prefix: &str) -> Result<Option<mca_blackboard::BlackboardSet>, TransportError> {
+    if plan.modules.iter().all(|m| m.blackboards.is_empty()) {
+        return Ok(None);
+    }
+    let setup = |what: &'static str, who: &str, detail: String| TransportError::Setup { what, service: who.to_string(), detail };
+    let set = mca_blackboard::BlackboardSet::new(prefix).map_err(|e| setup("blackboards", prefix, e.to_string()))?;
+    for m in &mut plan.modules {
+        if m.blackboards.is_empty() {
+            continue;
+        }
+        let mut b = mca_blackboard::Bindings::new(&set, &m.name);
+        for (port, board, size, writes) in &m.blackboards {
+            b = if *writes { b.write(port, board, *size) } else { b.read(port, board) };
+        }
+        let module = &mut m.module;
+        match catch_unwind(AssertUnwindSafe(|| module.attach(&mut b))) {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(setup("module attach", &m.name, e.to_string())),
+            Err(_) => return Err(setup("module attach", &m.name, "panicked".into())),
+        }
+    }
+    Ok(Some(set))
 }
 
 fn publish_module(m: &ModulePlan, b: &mut Bufs, due_ns: u64, every_cycle: bool, pubs: &mut [EdgePublisher]) {

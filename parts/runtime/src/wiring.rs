@@ -54,6 +54,8 @@ pub struct ModulePlan {
     /// Output kinds that other threads or parts read: (kind, slot outputs, publisher indices).
     pub slot_outputs: Vec<(EdgeKind, Arc<Slot>)>,
     pub remote_outputs: Vec<(EdgeKind, usize)>,
+    /// Blackboard bindings: (port, blackboard, size, writes?).
+    pub blackboards: Vec<(String, String, usize, bool)>,
 }
 
 /// Everything a thread needs, built on the part's main thread and moved into the thread.
@@ -129,6 +131,7 @@ pub fn plan_part(
                 runs: Vec::new(),
                 slot_outputs: Vec::new(),
                 remote_outputs: Vec::new(),
+                blackboards: sys.blackboard_ports(m),
             });
         }
     }

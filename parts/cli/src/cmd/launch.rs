@@ -36,6 +36,8 @@ const MAX_BACKOFF: Duration = Duration::from_secs(10);
 
 struct Managed {
     part: Part,
+    /// Set for the host's bridge process, which is managed like a part but runs `mca bridge`.
+    bridge_host: Option<String>,
     child: Option<Child>,
     restarts: u32,
     failures: u32,
@@ -62,6 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .parts_on_host(args.host.as_deref())
         .map(|p| Managed {
             part: sys.parts[p].clone(),
+            bridge_host: None,
             child: None,
             restarts: 0,
             failures: 0,
@@ -72,6 +75,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .collect();
     if parts.is_empty() {
         anyhow::bail!("no parts to start on host {:?}", args.host);
+    }
+    // Edges crossing hosts need this host's bridge; it restarts always, like a part that must not be missing.
+    if let Some(host) = &args.host
+        && mca_bridge::has_crossings(&sys)
+    {
+        let part = Part {
+            name: "bridge".into(),
+            description: format!("TCP bridge of host {host}"),
+            host: Some(host.clone()),
+            restart: RestartPolicy::Always,
+            max_restarts: u32::MAX,
+            backoff: Duration::from_millis(200),
+            threads: Vec::new(),
+            loc: parts[0].part.loc.clone(),
+        };
+        let backoff = part.backoff;
+        parts.push(Managed { part, bridge_host: Some(host.clone()), child: None, restarts: 0, failures: 0, next_start: Some(Instant::now()), backoff, gave_up: false });
     }
     say(&format!(
         "system '{}' ({}): {} part(s), prefix '{prefix}'{}",
@@ -157,7 +177,11 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
         return;
     }
     if m.next_start.is_some_and(|t| Instant::now() >= t) {
-        match spawn(&m.part.name, config, prefix) {
+        let args: Vec<&str> = match &m.bridge_host {
+            Some(h) => vec!["bridge", config, "--host", h, "--prefix", prefix],
+            None => vec!["part", config, &m.part.name, "--prefix", prefix],
+        };
+        match spawn(&m.part.name, &args) {
             Ok(child) => {
                 say(&format!("started part {} (pid {})", m.part.name, child.id()));
                 m.child = Some(child);
@@ -172,10 +196,10 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
     }
 }
 
-fn spawn(part: &str, config: &str, prefix: &str) -> std::io::Result<Child> {
+fn spawn(part: &str, args: &[&str]) -> std::io::Result<Child> {
     let exe = std::env::current_exe()?;
     let mut child = Command::new(exe)
-        .args(["part", config, part, "--prefix", prefix])
+        .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

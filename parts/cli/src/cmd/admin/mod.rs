@@ -49,6 +49,11 @@ enum What {
     Set { path: String, value: String },
     /// Timing table for every thread of every part.
     Stats,
+    /// Blackboards of the running system: `bb ls`, `bb show NAME`.
+    Bb {
+        #[command(subcommand)]
+        what: Bb,
+    },
     /// A live terminal view of parts, threads, timing and values; q quits.
     Top {
         /// Modules whose values to show (default: the first few).
@@ -58,6 +63,14 @@ enum What {
         #[arg(long)]
         seconds: Option<f64>,
     },
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Bb {
+    /// Every blackboard with size, version, age, writers and readers.
+    Ls,
+    /// One blackboard.
+    Show { name: String },
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -71,6 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         What::Set { path, value } => set(&admin, &path, &value, args.json),
         What::Stats => stats(&admin, args.json),
         What::Top { module, seconds } => top::run(&admin, &module, seconds),
+        What::Bb { what } => blackboards(&prefix, what, args.json),
     }
 }
 
@@ -236,6 +250,44 @@ fn set(admin: &Admin, path: &str, value: &str, json: bool) -> anyhow::Result<Exi
             Ok(ExitCode::FAILURE)
         }
     }
+}
+
+fn board_json(b: &mca_blackboard::BoardInfo) -> Value {
+    serde_json::json!({
+        "name": b.name, "size": b.size, "version": b.version,
+        "age_ms": b.age.map(|a| a.as_secs_f64() * 1e3), "writers": b.writers, "readers": b.readers,
+    })
+}
+
+fn blackboards(prefix: &str, what: Bb, json: bool) -> anyhow::Result<ExitCode> {
+    let set = mca_blackboard::BlackboardSet::new(prefix)?;
+    let wait = Duration::from_millis(300);
+    let boards = match what {
+        Bb::Ls => set.list()?.iter().map(|n| set.peek(n, wait)).collect::<Result<Vec<_>, _>>()?,
+        Bb::Show { name } => vec![set.peek(&name, wait)?],
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&boards.iter().map(board_json).collect::<Vec<_>>())?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    if boards.is_empty() {
+        println!("no blackboards under prefix '{prefix}'");
+    } else {
+        println!("{:<20} {:>10} {:>10} {:>10} {:>8} {:>8}", "BLACKBOARD", "BYTES", "VERSION", "AGE ms", "WRITERS", "READERS");
+    }
+    for b in &boards {
+        let opt = |v: Option<String>| v.unwrap_or_else(|| "-".into());
+        println!(
+            "{:<20} {:>10} {:>10} {:>10} {:>8} {:>8}",
+            b.name,
+            opt(b.size.map(|s| s.to_string())),
+            opt(b.version.map(|v| v.to_string())),
+            opt(b.age.map(|a| format!("{:.1}", a.as_secs_f64() * 1e3))),
+            b.writers,
+            b.readers
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
