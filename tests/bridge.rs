@@ -13,16 +13,26 @@ use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
 
 /// A loopback port free right now.
 fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free port")
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
 }
 
 /// demo-two-hosts.toml with fresh ports, plus `extra` lines per host (TLS files).
 fn two_hosts(dir: &Path, name: &str, robot_extra: &str, ops_extra: &str) -> (String, u16) {
-    let text = std::fs::read_to_string(root().join("config/demo-two-hosts.toml")).expect("two-host config");
+    let text = std::fs::read_to_string(root().join("config/demo-two-hosts.toml"))
+        .expect("two-host config");
     let (r, o) = (free_port(), free_port());
     let text = text
-        .replace("address = \"127.0.0.1:7701\"", &format!("address = \"127.0.0.1:{r}\"\n{robot_extra}"))
-        .replace("address = \"127.0.0.1:7702\"", &format!("address = \"127.0.0.1:{o}\"\n{ops_extra}"));
+        .replace(
+            "address = \"127.0.0.1:7701\"",
+            &format!("address = \"127.0.0.1:{r}\"\n{robot_extra}"),
+        )
+        .replace(
+            "address = \"127.0.0.1:7702\"",
+            &format!("address = \"127.0.0.1:{o}\"\n{ops_extra}"),
+        );
     let p = dir.join(name);
     std::fs::write(&p, text).expect("write config");
     (p.display().to_string(), o)
@@ -60,7 +70,16 @@ impl Proc {
             .spawn()
             .expect("mca starts");
         let lines = Arc::new(Mutex::new(Vec::new()));
-        for s in [child.stdout.take().map(|s| Box::new(s) as Box<dyn Read + Send>), child.stderr.take().map(|s| Box::new(s) as _)].into_iter().flatten() {
+        for s in [
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn Read + Send>),
+            child.stderr.take().map(|s| Box::new(s) as _),
+        ]
+        .into_iter()
+        .flatten()
+        {
             let lines = lines.clone();
             std::thread::spawn(move || {
                 for l in BufReader::new(s).lines().map_while(Result::ok) {
@@ -78,7 +97,13 @@ impl Proc {
     fn wait_for(&self, needle: &str, timeout: Duration) -> bool {
         let until = Instant::now() + timeout;
         while Instant::now() < until {
-            if self.lines.lock().unwrap().iter().any(|l| l.contains(needle)) {
+            if self
+                .lines
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|l| l.contains(needle))
+            {
                 return true;
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -119,7 +144,14 @@ impl Drop for Proc {
 fn position_errors(out: &str) -> Vec<f64> {
     out.lines()
         .filter(|l| l.starts_with("[supervisor]") && l.contains("position="))
-        .filter_map(|l| l.split("error=").nth(1)?.trim_end_matches(" m").trim().parse().ok())
+        .filter_map(|l| {
+            l.split("error=")
+                .nth(1)?
+                .trim_end_matches(" m")
+                .trim()
+                .parse()
+                .ok()
+        })
         .collect()
 }
 
@@ -134,16 +166,28 @@ fn values_cross_between_two_hosts_with_their_own_prefixes() {
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
-    assert!(out.contains("started part bridge"), "ops launcher did not start a bridge:\n{out}");
+    assert!(
+        out.contains("started part bridge"),
+        "ops launcher did not start a bridge:\n{out}"
+    );
     // The supervisor on `ops` saw the plant on `robot` follow its setpoints: position crossed
     // robot -> ops and the setpoint ops -> robot.
     let errors = position_errors(&out);
     assert!(errors.len() >= 3, "{out}");
     let best = errors.iter().map(|e| e.abs()).fold(f64::INFINITY, f64::min);
-    assert!(best < 0.1, "the plant never followed the remote setpoint:\n{out}\n---\n{rout}");
+    assert!(
+        best < 0.1,
+        "the plant never followed the remote setpoint:\n{out}\n---\n{rout}"
+    );
     let before_stop = out.split("[launch] stopping").next().unwrap_or("");
-    assert!(!before_stop.contains("stale"), "stale input while both hosts ran:\n{out}");
-    assert!(shm_files(&pr).is_empty() && shm_files(&po).is_empty(), "shared memory left behind");
+    assert!(
+        !before_stop.contains("stale"),
+        "stale input while both hosts ran:\n{out}"
+    );
+    assert!(
+        shm_files(&pr).is_empty() && shm_files(&po).is_empty(),
+        "shared memory left behind"
+    );
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
@@ -154,10 +198,26 @@ fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     let (pr, po) = (prefix("brk-robot"), prefix("brk-ops"));
     let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "12"]);
     let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "11"]);
-    assert!(ops.wait_for("t=  2s setpoint", Duration::from_secs(30)).is_some(), "{}", ops.text());
+    assert!(
+        ops.wait_for("t=  2s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        ops.text()
+    );
     kill(robot.pid_of("bridge"), libc::SIGKILL);
-    assert!(ops.wait_for("marked stale", Duration::from_secs(10)).is_some(), "{}", ops.text());
-    assert!(robot.wait_for("restarting bridge", Duration::from_secs(10)).is_some(), "{}", robot.text());
+    assert!(
+        ops.wait_for("marked stale", Duration::from_secs(10))
+            .is_some(),
+        "{}",
+        ops.text()
+    );
+    assert!(
+        robot
+            .wait_for("restarting bridge", Duration::from_secs(10))
+            .is_some(),
+        "{}",
+        robot.text()
+    );
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (_, rout) = robot.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{out}");
@@ -165,8 +225,14 @@ fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     // Positions reach the supervisor again over the new link, with no part restarted.
     let after = out.rsplit("link from robot").next().unwrap_or("");
     assert!(out.matches("link from robot").count() >= 2, "{out}");
-    assert!(!position_errors(after).is_empty(), "positions did not resume:\n{out}\n---\n{rout}");
-    assert!(!out.contains("restarting supervisor") && !rout.contains("restarting plant"), "{out}\n{rout}");
+    assert!(
+        !position_errors(after).is_empty(),
+        "positions did not resume:\n{out}\n---\n{rout}"
+    );
+    assert!(
+        !out.contains("restarting supervisor") && !rout.contains("restarting plant"),
+        "{out}\n{rout}"
+    );
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
@@ -186,14 +252,30 @@ fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
     let supervisor = Proc::part(&cfg, "supervisor", &po);
     let _ops = Proc::bridge(&cfg, "ops", &po);
     let robot = Proc::bridge(&cfg, "robot", &pr);
-    assert!(supervisor.wait_for("t=  2s setpoint", Duration::from_secs(30)), "{}", supervisor.text());
-    assert!(supervisor.text().contains("position="), "{}", supervisor.text());
+    assert!(
+        supervisor.wait_for("t=  2s setpoint", Duration::from_secs(30)),
+        "{}",
+        supervisor.text()
+    );
+    assert!(
+        supervisor.text().contains("position="),
+        "{}",
+        supervisor.text()
+    );
     let before = supervisor.text().len();
     drop(robot);
-    assert!(supervisor.wait_after(before, "position input is stale", Duration::from_secs(20)), "{}", supervisor.text());
+    assert!(
+        supervisor.wait_after(before, "position input is stale", Duration::from_secs(20)),
+        "{}",
+        supervisor.text()
+    );
     let stale_at = supervisor.text().len();
     let _robot = Proc::bridge(&cfg, "robot", &pr);
-    assert!(supervisor.wait_after(stale_at, "position=", Duration::from_secs(30)), "values did not resume:\n{}", supervisor.text());
+    assert!(
+        supervisor.wait_after(stale_at, "position=", Duration::from_secs(30)),
+        "values did not resume:\n{}",
+        supervisor.text()
+    );
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
@@ -202,25 +284,64 @@ fn a_peer_with_a_wrong_certificate_is_refused() {
     let tmp = tempdir("bridge-tls");
     let (good, rogue) = (tmp.join("good"), tmp.join("rogue"));
     for (dir, hosts) in [(&good, "robot,ops"), (&rogue, "robot")] {
-        let out = mca().args(["bridge", "certs", "--out"]).arg(dir).args(["--hosts", hosts]).output().expect("mca bridge certs");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = mca()
+            .args(["bridge", "certs", "--out"])
+            .arg(dir)
+            .args(["--hosts", hosts])
+            .output()
+            .expect("mca bridge certs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
-    let (cfg, _) = two_hosts(&tmp, "good.toml", &tls_lines(&good, "robot"), &tls_lines(&good, "ops"));
+    let (cfg, _) = two_hosts(
+        &tmp,
+        "good.toml",
+        &tls_lines(&good, "robot"),
+        &tls_lines(&good, "ops"),
+    );
     // Same ports, but robot's certificate comes from another CA.
     let text = std::fs::read_to_string(&cfg).expect("config");
     let rogue_cfg = tmp.join("rogue.toml");
-    std::fs::write(&rogue_cfg, text.replace(&tls_lines(&good, "robot"), &tls_lines(&rogue, "robot"))).expect("write");
+    std::fs::write(
+        &rogue_cfg,
+        text.replace(&tls_lines(&good, "robot"), &tls_lines(&rogue, "robot")),
+    )
+    .expect("write");
     let p = prefix("brtls");
     let mut ops = Proc::bridge(&cfg, "ops", &format!("{p}-ops"));
-    let bad = Proc::bridge(&rogue_cfg.display().to_string(), "robot", &format!("{p}-robot"));
-    assert!(ops.wait_for("refused connection from", Duration::from_secs(20)), "{}", ops.text());
-    assert!(bad.wait_for("cannot link to ops", Duration::from_secs(20)), "{}", bad.text());
-    assert!(!ops.text().contains("link from robot"), "a foreign certificate was accepted:\n{}", ops.text());
+    let bad = Proc::bridge(
+        &rogue_cfg.display().to_string(),
+        "robot",
+        &format!("{p}-robot"),
+    );
+    assert!(
+        ops.wait_for("refused connection from", Duration::from_secs(20)),
+        "{}",
+        ops.text()
+    );
+    assert!(
+        bad.wait_for("cannot link to ops", Duration::from_secs(20)),
+        "{}",
+        bad.text()
+    );
+    assert!(
+        !ops.text().contains("link from robot"),
+        "a foreign certificate was accepted:\n{}",
+        ops.text()
+    );
     drop(bad);
     // The right certificate gets through the same bridge, which kept running.
     assert!(ops.running());
     let robot = Proc::bridge(&cfg, "robot", &format!("{p}-robot"));
-    assert!(ops.wait_for("link from robot", Duration::from_secs(20)), "{}\n---\n{}", ops.text(), robot.text());
+    assert!(
+        ops.wait_for("link from robot", Duration::from_secs(20)),
+        "{}\n---\n{}",
+        ops.text(),
+        robot.text()
+    );
     assert!(ops.text().contains("mutual TLS"), "{}", ops.text());
     let _ = std::fs::remove_dir_all(&tmp);
 }
@@ -228,7 +349,8 @@ fn a_peer_with_a_wrong_certificate_is_refused() {
 /// Sends `bytes` to the bridge and returns what it answers before closing.
 fn poke(port: u16, bytes: &[u8]) -> Vec<u8> {
     let mut s = TcpStream::connect(("127.0.0.1", port)).expect("connect to the bridge");
-    s.set_read_timeout(Some(Duration::from_secs(10))).expect("timeout");
+    s.set_read_timeout(Some(Duration::from_secs(10)))
+        .expect("timeout");
     let _ = s.write_all(bytes);
     let mut answer = Vec::new();
     let _ = s.read_to_end(&mut answer);
@@ -241,34 +363,72 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
     let (cfg, ops_port) = two_hosts(&tmp, "two.toml", "", "");
     let p = prefix("brgarbage");
     let mut ops = Proc::bridge(&cfg, "ops", &format!("{p}-ops"));
-    assert!(ops.wait_for("running, listening", Duration::from_secs(20)), "{}", ops.text());
+    assert!(
+        ops.wait_for("running, listening", Duration::from_secs(20)),
+        "{}",
+        ops.text()
+    );
 
     poke(ops_port, b"GET / HTTP/1.1\r\nHost: x\r\n\r\n");
-    assert!(ops.wait_for("not an mca bridge", Duration::from_secs(10)), "{}", ops.text());
+    assert!(
+        ops.wait_for("not an mca bridge", Duration::from_secs(10)),
+        "{}",
+        ops.text()
+    );
     let mut oversized = b"MCAB".to_vec();
     oversized.extend_from_slice(&1u16.to_le_bytes());
     oversized.extend_from_slice(&u32::MAX.to_le_bytes());
     poke(ops_port, &oversized);
-    assert!(ops.wait_for("exceeds the maximum", Duration::from_secs(10)), "{}", ops.text());
+    assert!(
+        ops.wait_for("exceeds the maximum", Duration::from_secs(10)),
+        "{}",
+        ops.text()
+    );
     let mut truncated = b"MCAB".to_vec();
     truncated.extend_from_slice(&1u16.to_le_bytes());
     truncated.extend_from_slice(&8u32.to_le_bytes());
     truncated.extend_from_slice(&[0xff; 8]);
     poke(ops_port, &truncated);
-    assert!(ops.wait_for("malformed payload", Duration::from_secs(10)), "{}", ops.text());
+    assert!(
+        ops.wait_for("malformed payload", Duration::from_secs(10)),
+        "{}",
+        ops.text()
+    );
     // A bridge of another protocol version is told which version this one speaks.
     let mut v9 = b"MCAB".to_vec();
     v9.extend_from_slice(&9u16.to_le_bytes());
     v9.extend_from_slice(&4u32.to_le_bytes());
     v9.extend_from_slice(&[4, 0, 0, 0]);
     let answer = poke(ops_port, &v9);
-    assert!(ops.wait_for("peer speaks bridge protocol version 9", Duration::from_secs(10)), "{}", ops.text());
-    assert!(answer.starts_with(b"MCAB\x01\x00"), "no refusal in our version: {answer:?}");
-    assert!(String::from_utf8_lossy(&answer).contains("version 9"), "{answer:?}");
+    assert!(
+        ops.wait_for(
+            "peer speaks bridge protocol version 9",
+            Duration::from_secs(10)
+        ),
+        "{}",
+        ops.text()
+    );
+    assert!(
+        answer.starts_with(b"MCAB\x01\x00"),
+        "no refusal in our version: {answer:?}"
+    );
+    assert!(
+        String::from_utf8_lossy(&answer).contains("version 9"),
+        "{answer:?}"
+    );
 
-    assert!(ops.running(), "the bridge died of bad input:\n{}", ops.text());
+    assert!(
+        ops.running(),
+        "the bridge died of bad input:\n{}",
+        ops.text()
+    );
     // And it still serves its real peer.
     let robot = Proc::bridge(&cfg, "robot", &format!("{p}-robot"));
-    assert!(ops.wait_for("link from robot", Duration::from_secs(20)), "{}\n---\n{}", ops.text(), robot.text());
+    assert!(
+        ops.wait_for("link from robot", Duration::from_secs(20)),
+        "{}\n---\n{}",
+        ops.text(),
+        robot.text()
+    );
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -56,18 +56,37 @@ fn launched_robot_demo_performs_the_bottle_mission() {
     assert!(out.status.success(), "launch failed:\n{text}");
     let count = |needle: &str| text.lines().filter(|l| l.contains(needle)).count();
     for part in ["robot", "planning", "dialog"] {
-        assert!(text.contains(&format!("part {part} stopped")), "{part} did not stop cleanly:\n{text}");
+        assert!(
+            text.contains(&format!("part {part} stopped")),
+            "{part} did not stop cleanly:\n{text}"
+        );
     }
-    let script: Vec<&str> = text.lines().filter(|l| l.contains("script: command ") && l.contains(" on the tac MMI: ")).collect();
+    let script: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("script: command ") && l.contains(" on the tac MMI: "))
+        .collect();
     assert_eq!(script.len(), 7, "the script sent every command:\n{text}");
     for task in ["startrarm", "move_tcp", "gesture_prismatic5"] {
-        assert!(count(&format!("task {task} started (instance")) >= 1, "{task} never started:\n{text}");
-        assert!(count(&format!("task {task} done (instance")) >= 1, "{task} never finished:\n{text}");
+        assert!(
+            count(&format!("task {task} started (instance")) >= 1,
+            "{task} never started:\n{text}"
+        );
+        assert!(
+            count(&format!("task {task} done (instance")) >= 1,
+            "{task} never finished:\n{text}"
+        );
     }
     assert_eq!(count(" started (instance"), 7, "{text}");
     assert_eq!(count(" done (instance"), 7, "{text}");
-    assert_eq!(count(" aborted (instance") + count(" failed (instance") + count(" timed out (instance"), 0, "{text}");
-    assert!(text.contains("script: all 7 commands ended, 7 of them done"), "{text}");
+    assert_eq!(
+        count(" aborted (instance") + count(" failed (instance") + count(" timed out (instance"),
+        0,
+        "{text}"
+    );
+    assert!(
+        text.contains("script: all 7 commands ended, 7 of them done"),
+        "{text}"
+    );
     assert!(text.contains("robot holds the bottle"), "{text}");
 }
 
@@ -79,6 +98,13 @@ fn robot_demo_config_checks() {
         .output()
         .expect("mca check runs");
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
-    assert!(text.contains("3 parts") && text.contains("6 modules"), "{text}");
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("3 parts") && text.contains("6 modules"),
+        "{text}"
+    );
 }

@@ -3,6 +3,8 @@
 
 // The admin tool against a running system, and its terminal UI.
 mod admin;
+// Blackboards: the two-process benchmark runs both sides and leaves nothing behind.
+mod blackboard;
 // The TCP bridge between hosts: values cross, restarts, certificates, bad input.
 mod bridge;
 // The framework core: launch, rates, stale inputs, restarts, config errors, graphs.

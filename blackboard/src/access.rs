@@ -28,7 +28,8 @@ impl<'a> Bindings<'a> {
 
     /// Binds a written port (declared with `size` bytes) to a blackboard.
     pub fn write(mut self, port: &str, blackboard: &str, size: usize) -> Bindings<'a> {
-        self.writes.insert(port.to_string(), (blackboard.to_string(), size));
+        self.writes
+            .insert(port.to_string(), (blackboard.to_string(), size));
         self
     }
 
@@ -40,10 +41,21 @@ impl<'a> Bindings<'a> {
 }
 
 /// The error for a port the config did not bind, with near port names.
-fn unbound<'k>(module: &str, kind: &str, port: &str, known: impl Iterator<Item = &'k String>) -> ModuleError {
+fn unbound<'k>(
+    module: &str,
+    kind: &str,
+    port: &str,
+    known: impl Iterator<Item = &'k String>,
+) -> ModuleError {
     let near = mca_core::near_names(port, known.map(String::as_str));
-    let hint = if near.is_empty() { String::new() } else { format!(" (did you mean {}?)", near.join(" or ")) };
-    ModuleError::failed(format!("module '{module}' asked for {kind} port '{port}', which the config binds to no blackboard{hint}"))
+    let hint = if near.is_empty() {
+        String::new()
+    } else {
+        format!(" (did you mean {}?)", near.join(" or "))
+    };
+    ModuleError::failed(format!(
+        "module '{module}' asked for {kind} port '{port}', which the config binds to no blackboard{hint}"
+    ))
 }
 
 impl BlackboardAccess for Bindings<'_> {

@@ -20,7 +20,7 @@ use crate::{BlackboardSet, pattern};
 
 /// Which side of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Impl {
+enum Impl {
     /// Hand-written iceoryx2.
     Raw,
     /// This crate's `Writer` and `Reader`.
@@ -39,15 +39,20 @@ impl Impl {
 type RawPub = iceoryx2::port::publisher::Publisher<Svc, [u8], BoardHeader>;
 type RawSub = iceoryx2::port::subscriber::Subscriber<Svc, [u8], BoardHeader>;
 
-fn raw_service(prefix: &str, name: &str) -> Result<(Node<Svc>, crate::set::Factory), BlackboardError> {
+fn raw_service(
+    prefix: &str,
+    name: &str,
+) -> Result<(Node<Svc>, crate::set::Factory), BlackboardError> {
     let mut config = Config::default();
-    config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| setup("file prefix", name, e))?;
+    config.global.prefix =
+        FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| setup("file prefix", name, e))?;
     let node = NodeBuilder::new()
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
         .map_err(|e| setup("node", name, e))?;
-    let sn = ServiceName::new(&format!("{prefix}/blackboard/{name}")).map_err(|e| setup("service name", name, e))?;
+    let sn = ServiceName::new(&format!("{prefix}/blackboard/{name}"))
+        .map_err(|e| setup("service name", name, e))?;
     let service = node
         .service_builder(&sn)
         .publish_subscribe::<[u8]>()
@@ -65,15 +70,27 @@ fn raw_service(prefix: &str, name: &str) -> Result<(Node<Svc>, crate::set::Facto
 
 #[inline]
 fn raw_write(publisher: &RawPub, size: usize, version: u64) -> Result<(), BlackboardError> {
-    let fail = |e: &dyn core::fmt::Debug| BlackboardError::Send { name: "raw".into(), version, detail: format!("{e:?}") };
+    let fail = |e: &dyn core::fmt::Debug| BlackboardError::Send {
+        name: "raw".into(),
+        version,
+        detail: format!("{e:?}"),
+    };
     let mut sample = publisher.loan_slice_uninit(size).map_err(|e| fail(&e))?;
     let payload = sample.payload_mut();
     // SAFETY: as in `Writer::send`: a zeroed segment only ever written with whole bytes.
-    let area = unsafe { std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<u8>(), payload.len()) };
+    let area =
+        unsafe { std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<u8>(), payload.len()) };
     pattern::fill(area, version);
-    *sample.user_header_mut() = BoardHeader { magic: MAGIC, version, stamp_ns: monotonic_ns(), size: size as u64 };
+    *sample.user_header_mut() = BoardHeader {
+        magic: MAGIC,
+        version,
+        stamp_ns: monotonic_ns(),
+        size: size as u64,
+    };
     // SAFETY: fully written above.
-    unsafe { sample.assume_init() }.send().map_err(|e| fail(&e))?;
+    unsafe { sample.assume_init() }
+        .send()
+        .map_err(|e| fail(&e))?;
     Ok(())
 }
 
@@ -86,41 +103,82 @@ fn consume(bytes: &[u8], version: u64, age: Duration) -> u64 {
     version
 }
 
-/// Writes `writes` versions of `size` bytes, pausing `pause` between them so the reader sees
-/// each one, and returns each write's latency in ns. `reader_ready` is polled first.
-pub fn writer(prefix: &str, which: Impl, size: usize, writes: u64, pause: Duration, mut reader_ready: impl FnMut() -> bool) -> Result<Vec<u64>, BlackboardError> {
-    let name = which.board(size);
-    let mut lat = Vec::with_capacity(writes as usize);
-    let wait = |refresh: &dyn Fn()| {
+/// Latencies in ns of both sides, measured in one interleaved run.
+#[derive(Debug, Default)]
+pub struct Pair {
+    pub raw: Vec<u64>,
+    pub ours: Vec<u64>,
+}
+
+fn ack_name(size: usize) -> String {
+    format!("ack-{size}")
+}
+
+/// The acknowledged versions `[raw, ours]`, from the reader's 16-byte ack blackboard.
+fn acked(ack: &mut crate::Reader) -> [u64; 2] {
+    use mca_core::BlackboardReader as _;
+    let word = |b: &[u8], i: usize| {
+        b.get(i * 8..i * 8 + 8)
+            .and_then(|w| w.try_into().ok())
+            .map_or(0, u64::from_ne_bytes)
+    };
+    ack.latest()
+        .map_or([0, 0], |a| [word(a.bytes, 0), word(a.bytes, 1)])
+}
+
+/// Writes `writes` versions of `size` bytes to both a raw and an our blackboard, alternating
+/// which goes first, and returns each write's latency. Lockstep: every write waits until the
+/// reader acknowledged the previous one and `pause` passed, so reads never overlap a fill (a
+/// 4 MiB fill saturates the memory bus, which would measure the machine, not the code), and
+/// interleaving makes drift in the machine's load hit both sides alike.
+pub fn writer(
+    prefix: &str,
+    size: usize,
+    writes: u64,
+    pause: Duration,
+    mut reader_ready: impl FnMut() -> bool,
+) -> Result<Pair, BlackboardError> {
+    let set = BlackboardSet::new(prefix)?;
+    let mut ours = set.writer(&Impl::Ours.board(size), size)?;
+    let raw_name = Impl::Raw.board(size);
+    let (_node, service) = raw_service(prefix, &raw_name)?;
+    let raw = service
+        .publisher_builder()
+        .initial_max_slice_len(size)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| setup("publisher", &raw_name, e))?;
+    let mut ack = set.reader(&ack_name(size))?;
+    wait_ready(&mut reader_ready, &|| {
+        set.refresh();
+        let _ = raw.update_connections();
+    })?;
+    let mut lat = Pair {
+        raw: Vec::with_capacity(writes as usize),
+        ours: Vec::with_capacity(writes as usize),
+    };
+    let mut wait = |side: usize, v: u64| {
+        let t = Instant::now();
+        while acked(&mut ack)[side] < v && t.elapsed() < Duration::from_millis(50) {
+            std::hint::spin_loop();
+        }
         let t = Instant::now();
         while t.elapsed() < pause {
             std::hint::spin_loop();
         }
-        refresh();
     };
-    match which {
-        Impl::Ours => {
-            let set = BlackboardSet::new(prefix)?;
-            let mut w = set.writer(&name, size)?;
-            wait_ready(&mut reader_ready, &|| set.refresh())?;
-            for v in 1..=writes {
+    for v in 1..=writes {
+        for first in [v % 2 == 0, v % 2 != 0] {
+            if first {
                 let t0 = Instant::now();
-                w.publish(&mut |a| pattern::fill(a, v))?;
-                lat.push(t0.elapsed().as_nanos() as u64);
-                wait(&|| ());
-            }
-        }
-        Impl::Raw => {
-            let (_node, service) = raw_service(prefix, &name)?;
-            let publisher = service.publisher_builder().initial_max_slice_len(size).max_loaned_samples(1).create().map_err(|e| setup("publisher", &name, e))?;
-            wait_ready(&mut reader_ready, &|| {
-                let _ = publisher.update_connections();
-            })?;
-            for v in 1..=writes {
+                raw_write(&raw, size, v)?;
+                lat.raw.push(t0.elapsed().as_nanos() as u64);
+                wait(0, v);
+            } else {
                 let t0 = Instant::now();
-                raw_write(&publisher, size, v)?;
-                lat.push(t0.elapsed().as_nanos() as u64);
-                wait(&|| ());
+                ours.publish(&mut |a| pattern::fill(a, v))?;
+                lat.ours.push(t0.elapsed().as_nanos() as u64);
+                wait(1, v);
             }
         }
     }
@@ -131,7 +189,10 @@ fn wait_ready(ready: &mut impl FnMut() -> bool, refresh: &dyn Fn()) -> Result<()
     let t = Instant::now();
     while !ready() {
         if t.elapsed() > Duration::from_secs(30) {
-            return Err(BlackboardError::Receive { name: "bench".into(), detail: "the reader process did not get ready".into() });
+            return Err(BlackboardError::Receive {
+                name: "bench".into(),
+                detail: "the reader process did not get ready".into(),
+            });
         }
         refresh();
         std::thread::sleep(Duration::from_millis(1));
@@ -139,61 +200,93 @@ fn wait_ready(ready: &mut impl FnMut() -> bool, refresh: &dyn Fn()) -> Result<()
     Ok(())
 }
 
-/// Reads until version `last` arrived (or `timeout`), returning the latency in ns of every
-/// read that obtained a new version. `ready` is called once the reader is connected.
-pub fn reader(prefix: &str, which: Impl, size: usize, last: u64, timeout: Duration, ready: impl FnOnce()) -> Result<Vec<u64>, BlackboardError> {
-    let name = which.board(size);
-    let mut lat = Vec::with_capacity(last as usize);
+/// Reads both blackboards of [`writer`] until version `last` arrived on both (or `timeout`),
+/// returning the latency of every read that obtained a new version. `ready` is called once
+/// both readers are connected.
+pub fn reader(
+    prefix: &str,
+    size: usize,
+    last: u64,
+    timeout: Duration,
+    ready: impl FnOnce(),
+) -> Result<Pair, BlackboardError> {
+    let set = BlackboardSet::new(prefix)?;
+    let mut ours = set.reader(&Impl::Ours.board(size))?;
+    let raw_name = Impl::Raw.board(size);
+    let (_node, service) = raw_service(prefix, &raw_name)?;
+    let raw: RawSub = service
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| setup("subscriber", &raw_name, e))?;
+    let mut held = None;
+    let mut ack = set.writer(&ack_name(size), 16)?;
+    let mut seen = [0u64; 2];
+    // Outside the timed part: tells the writer which versions were taken.
+    let mut acknowledge = |seen: [u64; 2]| {
+        ack.publish(&mut |a| {
+            a[..8].copy_from_slice(&seen[0].to_ne_bytes());
+            a[8..].copy_from_slice(&seen[1].to_ne_bytes());
+        })
+    };
+    acknowledge(seen)?;
+    ready();
+    let mut lat = Pair {
+        raw: Vec::with_capacity(last as usize),
+        ours: Vec::with_capacity(last as usize),
+    };
     let started = Instant::now();
-    let mut seen = 0u64;
-    match which {
-        Impl::Ours => {
-            let set = BlackboardSet::new(prefix)?;
-            let mut r = set.reader(&name)?;
-            ready();
-            while seen < last && started.elapsed() < timeout {
-                let t0 = Instant::now();
-                let v = r.latest().map_or(seen, |v| consume(v.bytes, v.version, v.age));
-                let ns = t0.elapsed().as_nanos() as u64;
-                if v != seen {
-                    lat.push(ns);
-                    seen = v;
-                }
+    while (seen[0] < last || seen[1] < last) && started.elapsed() < timeout {
+        let t0 = Instant::now();
+        let fresh = raw_latest(&raw, &mut held)?;
+        let v = match (&held, fresh) {
+            (Some(s), true) => {
+                let h: &BoardHeader = s.user_header();
+                consume(
+                    s.payload(),
+                    h.version,
+                    Duration::from_nanos(monotonic_ns().saturating_sub(h.stamp_ns)),
+                )
             }
+            _ => seen[0],
+        };
+        let ns = t0.elapsed().as_nanos() as u64;
+        if v != seen[0] {
+            lat.raw.push(ns);
+            seen[0] = v;
+            acknowledge(seen)?;
         }
-        Impl::Raw => {
-            let (_node, service) = raw_service(prefix, &name)?;
-            let sub: RawSub = service.subscriber_builder().buffer_size(1).create().map_err(|e| setup("subscriber", &name, e))?;
-            let mut held = None;
-            ready();
-            while seen < last && started.elapsed() < timeout {
-                let t0 = Instant::now();
-                let fresh = raw_latest(&sub, &mut held)?;
-                let v = match (&held, fresh) {
-                    (Some(s), true) => {
-                        let h: &BoardHeader = s.user_header();
-                        consume(s.payload(), h.version, Duration::from_nanos(monotonic_ns().saturating_sub(h.stamp_ns)))
-                    }
-                    _ => seen,
-                };
-                let ns = t0.elapsed().as_nanos() as u64;
-                if v != seen {
-                    lat.push(ns);
-                    seen = v;
-                }
-            }
+
+        let t0 = Instant::now();
+        let v = ours
+            .latest()
+            .map_or(seen[1], |v| consume(v.bytes, v.version, v.age));
+        let ns = t0.elapsed().as_nanos() as u64;
+        if v != seen[1] {
+            lat.ours.push(ns);
+            seen[1] = v;
+            acknowledge(seen)?;
         }
     }
-    if seen < last {
-        return Err(BlackboardError::Receive { name, detail: format!("saw version {seen} of {last} before the timeout") });
+    if seen[0] < last || seen[1] < last {
+        return Err(BlackboardError::Receive {
+            name: raw_name,
+            detail: format!("saw versions {seen:?} of {last} before the timeout"),
+        });
     }
     Ok(lat)
 }
 
 /// The hand-written latest-value receive for a one-borrow subscriber.
 #[inline]
-fn raw_latest(sub: &RawSub, held: &mut Option<iceoryx2::sample::Sample<Svc, [u8], BoardHeader>>) -> Result<bool, BlackboardError> {
-    let fail = |e: &dyn core::fmt::Debug| BlackboardError::Receive { name: "raw".into(), detail: format!("{e:?}") };
+fn raw_latest(
+    sub: &RawSub,
+    held: &mut Option<iceoryx2::sample::Sample<Svc, [u8], BoardHeader>>,
+) -> Result<bool, BlackboardError> {
+    let fail = |e: &dyn core::fmt::Debug| BlackboardError::Receive {
+        name: "raw".into(),
+        detail: format!("{e:?}"),
+    };
     if held.is_some() {
         if !sub.has_samples().map_err(|e| fail(&e))? {
             return Ok(false);

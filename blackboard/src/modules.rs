@@ -8,8 +8,8 @@
 //!   `torn` (versions whose words disagreed or did not match their version number: must stay 0).
 
 use mca_core::{
-    BlackboardAccess, BlackboardReader, BlackboardWriter, BuildError, ControlIo, Cycle, EdgeSpec, Interface, Module,
-    ModuleDescriptor, ModuleError, ParamSpec, Registry, RegistryError, SenseIo,
+    BlackboardAccess, BlackboardReader, BlackboardWriter, BuildError, ControlIo, Cycle, EdgeSpec,
+    Interface, Module, ModuleDescriptor, ModuleError, ParamSpec, Registry, RegistryError, SenseIo,
 };
 
 use crate::pattern;
@@ -24,7 +24,9 @@ struct PatternWriter {
 
 impl Module for PatternWriter {
     fn interface(&self) -> Interface {
-        Interface::new().sensor_out(EdgeSpec::new(["version"])).writes("area", self.size)
+        Interface::new()
+            .sensor_out(EdgeSpec::new(["version"]))
+            .writes("area", self.size)
     }
 
     fn attach(&mut self, blackboards: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
@@ -56,7 +58,9 @@ struct PatternReader {
 
 impl Module for PatternReader {
     fn interface(&self) -> Interface {
-        Interface::new().sensor_out(EdgeSpec::new(["version", "age", "size", "torn"]).with("age", "s")).reads("area")
+        Interface::new()
+            .sensor_out(EdgeSpec::new(["version", "age", "size", "torn"]).with("age", "s"))
+            .reads("area")
     }
 
     fn attach(&mut self, blackboards: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
@@ -70,7 +74,8 @@ impl Module for PatternReader {
         };
         if let Some(v) = r.latest() {
             if v.version != self.last {
-                let ok = pattern::check(v.bytes).is_some_and(|p| v.bytes.len() < 8 || p == v.version);
+                let ok =
+                    pattern::check(v.bytes).is_some_and(|p| v.bytes.len() < 8 || p == v.version);
                 self.torn += u64::from(!ok);
                 self.last = v.version;
             }
@@ -99,7 +104,13 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
         type_name: "blackboard.pattern_reader",
         doc: "reads blackboard port 'area', reports version, age and size, counts torn versions",
         params: vec![],
-        build: |_| Ok(Box::new(PatternReader { reader: None, last: 0, torn: 0 })),
+        build: |_| {
+            Ok(Box::new(PatternReader {
+                reader: None,
+                last: 0,
+                torn: 0,
+            }))
+        },
     })?;
     Ok(())
 }

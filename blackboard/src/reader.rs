@@ -77,9 +77,15 @@ impl Reader {
         let h = *sample.user_header();
         let len = sample.payload().len();
         let problem = if h.magic != MAGIC {
-            Some(format!("version with foreign header layout (magic {:#018x})", h.magic))
+            Some(format!(
+                "version with foreign header layout (magic {:#018x})",
+                h.magic
+            ))
         } else if h.size != len as u64 {
-            Some(format!("version {} has {len} bytes but its header says {}", h.version, h.size))
+            Some(format!(
+                "version {} has {len} bytes but its header says {}",
+                h.version, h.size
+            ))
         } else {
             self.expect_size
                 .filter(|n| *n != len)

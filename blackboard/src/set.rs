@@ -20,7 +20,8 @@ use crate::writer::{Pub, Writer};
 /// The iceoryx2 service type: the thread-safe variant, so writer and reader handles are `Send`
 /// and the part runtime can create them on one thread and hand them to a module on another.
 pub(crate) type Svc = ipc_threadsafe::Service;
-pub(crate) type Factory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [u8], BoardHeader>;
+pub(crate) type Factory =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [u8], BoardHeader>;
 
 /// Settings every process of a system must share (they are part of the service's identity:
 /// opening with settings that do not fit the existing service fails).
@@ -76,7 +77,8 @@ impl BlackboardSet {
         set_log_level(LogLevel::Error);
         let mut config = Config::default();
         let fp = file_prefix(prefix);
-        config.global.prefix = FileName::new(fp.as_bytes()).map_err(|e| setup("file prefix", &fp, e))?;
+        config.global.prefix =
+            FileName::new(fp.as_bytes()).map_err(|e| setup("file prefix", &fp, e))?;
         let node_name = format!("blackboards-{}", std::process::id());
         let node = NodeBuilder::new()
             .name(&NodeName::new(&node_name).map_err(|e| setup("node name", &node_name, e))?)
@@ -122,7 +124,9 @@ impl BlackboardSet {
             // One more than the configured readers, so `mca admin bb show` can always look.
             .max_subscribers(self.options.max_readers + 1);
         if create {
-            builder.open_or_create().map_err(|e| setup("service", name, e))
+            builder
+                .open_or_create()
+                .map_err(|e| setup("service", name, e))
         } else {
             builder.open().map_err(|e| setup("service", name, e))
         }
@@ -131,7 +135,9 @@ impl BlackboardSet {
     /// The writer of a blackboard of `size` bytes. A blackboard has one writer.
     pub fn writer(&self, name: &str, size: usize) -> Result<Writer, BlackboardError> {
         if size == 0 {
-            return Err(BlackboardError::ZeroSize { name: name.to_string() });
+            return Err(BlackboardError::ZeroSize {
+                name: name.to_string(),
+            });
         }
         let service = self.open(name, true)?;
         let publisher = service
@@ -151,7 +157,11 @@ impl BlackboardSet {
     /// A reader of a blackboard; its size is the writer's.
     pub fn reader(&self, name: &str) -> Result<Reader, BlackboardError> {
         let service = self.open(name, true)?;
-        let subscriber = service.subscriber_builder().buffer_size(1).create().map_err(|e| setup("subscriber", name, e))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|e| setup("subscriber", name, e))?;
         Ok(Reader::new(subscriber, name))
     }
 
@@ -159,7 +169,9 @@ impl BlackboardSet {
     /// is how a late reader of a writer that has gone quiet gets the current version. The part
     /// runtime calls this from its housekeeping (every 100 ms is plenty).
     pub fn refresh(&self) {
-        let Ok(mut writers) = self.writers.lock() else { return };
+        let Ok(mut writers) = self.writers.lock() else {
+            return;
+        };
         writers.retain(|w| match w.upgrade() {
             Some(p) => {
                 let _ = p.update_connections();
@@ -175,7 +187,9 @@ impl BlackboardSet {
     pub fn remove_idle_leftovers(prefix: &str) -> usize {
         let mut config = Config::default();
         let fp = file_prefix(prefix);
-        let Ok(name) = FileName::new(fp.as_bytes()) else { return 0 };
+        let Ok(name) = FileName::new(fp.as_bytes()) else {
+            return 0;
+        };
         config.global.prefix = name;
         let mut alive = false;
         let _ = Node::<Svc>::list(&config, |state| {
@@ -190,7 +204,9 @@ impl BlackboardSet {
         if alive {
             return 0;
         }
-        let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+        let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+            return 0;
+        };
         dir.flatten()
             .filter(|e| {
                 let n = e.file_name();
@@ -246,7 +262,11 @@ impl BlackboardSet {
         });
         let writers = dynamic.number_of_publishers();
         let readers = dynamic.number_of_subscribers();
-        let subscriber = service.subscriber_builder().buffer_size(1).create().map_err(|e| setup("subscriber", name, e))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|e| setup("subscriber", name, e))?;
         let mut reader = Reader::new(subscriber, name);
         let started = Instant::now();
         let (version, age) = loop {
@@ -260,6 +280,13 @@ impl BlackboardSet {
             }
             std::thread::sleep(Duration::from_millis(2));
         };
-        Ok(BoardInfo { name: name.to_string(), size, version, age, writers, readers })
+        Ok(BoardInfo {
+            name: name.to_string(),
+            size,
+            version,
+            age,
+            writers,
+            readers,
+        })
     }
 }

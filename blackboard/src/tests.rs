@@ -9,7 +9,7 @@ use mca_core::{BlackboardAccess, BlackboardReader, BlackboardWriter};
 
 use crate::header::{BoardHeader, MAGIC, monotonic_ns};
 use crate::set::Svc;
-use crate::{BlackboardError, BlackboardSet, Bindings, pattern};
+use crate::{Bindings, BlackboardError, BlackboardSet, pattern};
 
 type TestResult = Result<(), Box<dyn std::error::Error>>;
 
@@ -32,7 +32,11 @@ impl Drop for Prefix {
 }
 
 fn prefix(what: &str) -> Prefix {
-    Prefix(format!("bbtest-{what}-{}-{}", std::process::id(), UNIQUE.fetch_add(1, Ordering::Relaxed)))
+    Prefix(format!(
+        "bbtest-{what}-{}-{}",
+        std::process::id(),
+        UNIQUE.fetch_add(1, Ordering::Relaxed)
+    ))
 }
 
 /// Polls until `f` gives a value; None after a watchdog timeout (a hang, not a timing check).
@@ -74,9 +78,16 @@ fn age_measures_time_since_publication() -> TestResult {
     w.publish(&mut |a| a.fill(1))?;
     let first = r.latest().map(|v| v.age).expect("a version");
     std::thread::sleep(Duration::from_millis(30));
-    let later = r.latest().map(|v| (v.version, v.age)).expect("still the version");
+    let later = r
+        .latest()
+        .map(|v| (v.version, v.age))
+        .expect("still the version");
     assert_eq!(later.0, 1, "no new version was written");
-    assert!(later.1 >= Duration::from_millis(30), "age {:?} after sleeping 30 ms", later.1);
+    assert!(
+        later.1 >= Duration::from_millis(30),
+        "age {:?} after sleeping 30 ms",
+        later.1
+    );
     assert!(later.1 > first);
     Ok(())
 }
@@ -122,7 +133,10 @@ fn sizes_from_bytes_to_megabytes() -> TestResult {
 fn zero_size_is_refused() -> TestResult {
     let p = prefix("zero");
     let set = BlackboardSet::new(&p)?;
-    assert!(matches!(set.writer("b", 0), Err(BlackboardError::ZeroSize { .. })));
+    assert!(matches!(
+        set.writer("b", 0),
+        Err(BlackboardError::ZeroSize { .. })
+    ));
     Ok(())
 }
 
@@ -141,7 +155,11 @@ fn writer_goes_on_while_readers_hold_or_ignore_versions() -> TestResult {
         w.publish(&mut |a| pattern::fill(a, v))?;
     }
     let held = holder.view().expect("still held");
-    assert_eq!((held.version, pattern::check(held.bytes)), (1, Some(1)), "a held version is never overwritten");
+    assert_eq!(
+        (held.version, pattern::check(held.bytes)),
+        (1, Some(1)),
+        "a held version is never overwritten"
+    );
     let mut fresh = set.reader("b")?;
     let got = eventually(|| {
         set.refresh();
@@ -158,7 +176,11 @@ fn update_starts_from_the_latest_version() -> TestResult {
     let mut w = set.writer("b", 16)?;
     let mut r = set.reader("b")?;
     w.update(&mut |a| a[0] = 1)?;
-    assert_eq!(r.latest().map(|v| v.bytes.to_vec()), Some([&[1u8][..], &[0; 15]].concat()), "zeros before the first");
+    assert_eq!(
+        r.latest().map(|v| v.bytes.to_vec()),
+        Some([&[1u8][..], &[0; 15]].concat()),
+        "zeros before the first"
+    );
     w.publish(&mut |a| a.fill(9))?;
     w.publish_update(&mut |a| a[15] = 2)?;
     let mut expected = vec![9u8; 16];
@@ -173,17 +195,32 @@ fn a_second_writer_is_refused() -> TestResult {
     let set = BlackboardSet::new(&p)?;
     let _w = set.writer("b", 16)?;
     let err = set.writer("b", 16).err().map(|e| e.to_string());
-    assert!(err.as_deref().is_some_and(|e| e.contains("publisher")), "{err:?}");
+    assert!(
+        err.as_deref().is_some_and(|e| e.contains("publisher")),
+        "{err:?}"
+    );
     Ok(())
 }
 
-type RawPort = (Node<Svc>, iceoryx2::port::publisher::Publisher<Svc, [u8], BoardHeader>);
+type RawPort = (
+    Node<Svc>,
+    iceoryx2::port::publisher::Publisher<Svc, [u8], BoardHeader>,
+);
 
 /// Publishes a raw sample with a hand-made header, as another build of the framework might.
 /// Returns the port, which must stay alive until the sample was received.
-fn send_raw(set: &BlackboardSet, name: &str, len: usize, header: BoardHeader) -> Result<RawPort, Box<dyn std::error::Error>> {
-    let node = NodeBuilder::new().config(&set_config(set)).create::<Svc>().map_err(|e| crate::error::setup("node", name, e))?;
-    let sn = ServiceName::new(&set.service_name(name)).map_err(|e| crate::error::setup("name", name, e))?;
+fn send_raw(
+    set: &BlackboardSet,
+    name: &str,
+    len: usize,
+    header: BoardHeader,
+) -> Result<RawPort, Box<dyn std::error::Error>> {
+    let node = NodeBuilder::new()
+        .config(&set_config(set))
+        .create::<Svc>()
+        .map_err(|e| crate::error::setup("node", name, e))?;
+    let sn = ServiceName::new(&set.service_name(name))
+        .map_err(|e| crate::error::setup("name", name, e))?;
     let service = node
         .service_builder(&sn)
         .publish_subscribe::<[u8]>()
@@ -196,8 +233,14 @@ fn send_raw(set: &BlackboardSet, name: &str, len: usize, header: BoardHeader) ->
         .max_subscribers(9)
         .open_or_create()
         .map_err(|e| crate::error::setup("service", name, e))?;
-    let publisher = service.publisher_builder().initial_max_slice_len(len).create().map_err(|e| crate::error::setup("publisher", name, e))?;
-    let mut s = publisher.loan_slice(len).map_err(|e| crate::error::setup("loan", name, e))?;
+    let publisher = service
+        .publisher_builder()
+        .initial_max_slice_len(len)
+        .create()
+        .map_err(|e| crate::error::setup("publisher", name, e))?;
+    let mut s = publisher
+        .loan_slice(len)
+        .map_err(|e| crate::error::setup("loan", name, e))?;
     *s.user_header_mut() = header;
     s.send().map_err(|e| crate::error::setup("send", name, e))?;
     Ok((node, publisher))
@@ -216,20 +259,60 @@ fn malformed_versions_are_refused_not_trusted() -> TestResult {
     let p = prefix("bad");
     let set = BlackboardSet::new(&p)?;
     let mut wrong_size = set.reader("size")?;
-    let _port = send_raw(&set, "size", 100, BoardHeader { magic: MAGIC, version: 1, stamp_ns: monotonic_ns(), size: 4096 })?;
+    let _port = send_raw(
+        &set,
+        "size",
+        100,
+        BoardHeader {
+            magic: MAGIC,
+            version: 1,
+            stamp_ns: monotonic_ns(),
+            size: 4096,
+        },
+    )?;
     assert!(wrong_size.latest().is_none());
     assert_eq!(wrong_size.refused(), 1);
-    assert!(wrong_size.last_problem().is_some_and(|p| p.contains("100 bytes")), "{:?}", wrong_size.last_problem());
+    assert!(
+        wrong_size
+            .last_problem()
+            .is_some_and(|p| p.contains("100 bytes")),
+        "{:?}",
+        wrong_size.last_problem()
+    );
 
     let mut foreign = set.reader("magic")?;
-    let _port2 = send_raw(&set, "magic", 64, BoardHeader { magic: 7, version: 1, stamp_ns: 0, size: 64 })?;
+    let _port2 = send_raw(
+        &set,
+        "magic",
+        64,
+        BoardHeader {
+            magic: 7,
+            version: 1,
+            stamp_ns: 0,
+            size: 64,
+        },
+    )?;
     assert!(foreign.latest().is_none());
     assert_eq!(foreign.refused(), 1);
 
     let mut typed = set.reader("typed")?.expect_size(32);
-    let _port3 = send_raw(&set, "typed", 64, BoardHeader { magic: MAGIC, version: 1, stamp_ns: 0, size: 64 })?;
+    let _port3 = send_raw(
+        &set,
+        "typed",
+        64,
+        BoardHeader {
+            magic: MAGIC,
+            version: 1,
+            stamp_ns: 0,
+            size: 64,
+        },
+    )?;
     assert!(typed.latest().is_none());
-    assert!(typed.last_problem().is_some_and(|p| p.contains("expected 32")));
+    assert!(
+        typed
+            .last_problem()
+            .is_some_and(|p| p.contains("expected 32"))
+    );
     Ok(())
 }
 
@@ -241,7 +324,10 @@ fn list_and_peek_report_what_exists() -> TestResult {
     let _quiet = set.writer("skills", 10)?;
     w.publish(&mut |a| pattern::fill(a, 1))?;
     w.publish(&mut |a| pattern::fill(a, 2))?;
-    assert_eq!(set.list()?, vec!["frames".to_string(), "skills".to_string()]);
+    assert_eq!(
+        set.list()?,
+        vec!["frames".to_string(), "skills".to_string()]
+    );
 
     // Another process would peek while the writer's part refreshes in its housekeeping.
     let stop = AtomicBool::new(false);
@@ -253,14 +339,27 @@ fn list_and_peek_report_what_exists() -> TestResult {
             }
         });
         let admin = BlackboardSet::new(set.prefix());
-        let info = admin.and_then(|a| Ok((a.peek("frames", Duration::from_secs(10))?, a.peek("skills", Duration::from_millis(50))?, a.peek("frame", Duration::ZERO).err())));
+        let info = admin.and_then(|a| {
+            Ok((
+                a.peek("frames", Duration::from_secs(10))?,
+                a.peek("skills", Duration::from_millis(50))?,
+                a.peek("frame", Duration::ZERO).err(),
+            ))
+        });
         stop.store(true, Ordering::Relaxed);
         info
     })?;
     let (frames, skills, unknown) = info;
-    assert_eq!((frames.size, frames.version, frames.writers), (Some(1000), Some(2), 1));
+    assert_eq!(
+        (frames.size, frames.version, frames.writers),
+        (Some(1000), Some(2), 1)
+    );
     assert!(frames.age.is_some());
-    assert_eq!((skills.size, skills.version), (Some(10), None), "a writer that never wrote");
+    assert_eq!(
+        (skills.size, skills.version),
+        (Some(10), None),
+        "a writer that never wrote"
+    );
     let unknown = unknown.map(|e| e.to_string()).unwrap_or_default();
     assert!(unknown.contains("did you mean frames"), "{unknown}");
     Ok(())
@@ -270,14 +369,23 @@ fn list_and_peek_report_what_exists() -> TestResult {
 fn bindings_resolve_ports_and_name_unbound_ones() -> TestResult {
     let p = prefix("bind");
     let set = BlackboardSet::new(&p)?;
-    let mut b = Bindings::new(&set, "tactile").write("frame", "tactile_frame", 128).read("skill", "skills");
+    let mut b = Bindings::new(&set, "tactile")
+        .write("frame", "tactile_frame", 128)
+        .read("skill", "skills");
     let mut w = b.writer("frame")?;
     assert_eq!(w.size(), 128);
     let mut r = b.reader("skill")?;
     assert!(r.latest().is_none());
     w.write(&mut |a| a.fill(3))?;
-    let e = b.writer("fram").err().map(|e| e.to_string()).unwrap_or_default();
-    assert!(e.contains("module 'tactile'") && e.contains("did you mean frame"), "{e}");
+    let e = b
+        .writer("fram")
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(
+        e.contains("module 'tactile'") && e.contains("did you mean frame"),
+        "{e}"
+    );
     Ok(())
 }
 
@@ -310,14 +418,22 @@ fn no_torn_reads_between_threads() -> TestResult {
             if let Some(v) = r.latest()
                 && v.version != last
             {
-                assert_eq!(pattern::check(v.bytes), Some(v.version), "torn or mislabelled version {}", v.version);
+                assert_eq!(
+                    pattern::check(v.bytes),
+                    Some(v.version),
+                    "torn or mislabelled version {}",
+                    v.version
+                );
                 assert!(v.version > last, "versions go forward");
                 last = v.version;
                 seen += 1;
             }
         }
         done.store(true, Ordering::Relaxed);
-        let wrote = writer.join().map_err(|_| BlackboardError::List { prefix: p.to_string(), detail: "writer thread panicked".into() })??;
+        let wrote = writer.join().map_err(|_| BlackboardError::List {
+            prefix: p.to_string(),
+            detail: "writer thread panicked".into(),
+        })??;
         assert_eq!(wrote, 3000);
         Ok((seen, last))
     })?;
@@ -332,9 +448,13 @@ const CHILD_ENV: &str = "MCA_BLACKBOARD_TEST_CHILD";
 #[test]
 #[ignore = "started by no_torn_reads_between_processes"]
 fn child_writer() -> TestResult {
-    let Ok(spec) = std::env::var(CHILD_ENV) else { return Ok(()) };
+    let Ok(spec) = std::env::var(CHILD_ENV) else {
+        return Ok(());
+    };
     let mut it = spec.split(',');
-    let (Some(p), Some(size), Some(n)) = (it.next(), it.next(), it.next()) else { return Ok(()) };
+    let (Some(p), Some(size), Some(n)) = (it.next(), it.next(), it.next()) else {
+        return Ok(());
+    };
     let (size, n): (usize, u64) = (size.parse().unwrap_or(64), n.parse().unwrap_or(1));
     let set = BlackboardSet::new(p)?;
     let mut w = set.writer("b", size)?;
@@ -376,7 +496,12 @@ fn no_torn_reads_between_processes() -> TestResult {
         if let Some(v) = r.latest()
             && v.version != last
         {
-            assert_eq!(pattern::check(v.bytes), Some(v.version), "torn or mislabelled version {}", v.version);
+            assert_eq!(
+                pattern::check(v.bytes),
+                Some(v.version),
+                "torn or mislabelled version {}",
+                v.version
+            );
             assert!(v.version > last);
             // The stamp comes from the other process: a clock mismatch would show as years.
             age_ok &= v.age < Duration::from_secs(60);
@@ -404,7 +529,10 @@ fn pattern_modules_run_through_bindings() -> TestResult {
         }
         Ok::<_, Box<dyn std::error::Error>>(registry.build(t, &ps)?)
     };
-    let mut writer = build("blackboard.pattern_writer", &[("size", mca_core::ParamValue::I64(1000))])?;
+    let mut writer = build(
+        "blackboard.pattern_writer",
+        &[("size", mca_core::ParamValue::I64(1000))],
+    )?;
     let mut reader = build("blackboard.pattern_reader", &[])?;
     let wi = writer.interface();
     assert_eq!(wi.writes.first().map(|p| p.size), Some(1000));
@@ -413,7 +541,11 @@ fn pattern_modules_run_through_bindings() -> TestResult {
     reader.attach(&mut Bindings::new(&set, "r").read("area", "board"))?;
     let (mut wout, mut rout) = (vec![0.0; 1], vec![0.0; 4]);
     for count in 0..5 {
-        let cycle = mca_core::Cycle { count, now: Duration::ZERO, period: Duration::from_millis(1) };
+        let cycle = mca_core::Cycle {
+            count,
+            now: Duration::ZERO,
+            period: Duration::from_millis(1),
+        };
         let empty: [f64; 0] = [];
         let mut io = mca_core::ControlIo {
             control_in: mca_core::EdgeIn::new(&empty, &[]),
@@ -436,26 +568,36 @@ fn pattern_modules_run_through_bindings() -> TestResult {
         reader.sense(&cycle, &mut sio)?;
     }
     assert_eq!(wout[0], 5.0);
-    assert_eq!((rout[0], rout[2], rout[3]), (5.0, 1000.0, 0.0), "version, size, torn");
+    assert_eq!(
+        (rout[0], rout[2], rout[3]),
+        (5.0, 1000.0, 0.0),
+        "version, size, torn"
+    );
     Ok(())
 }
 
-
 #[test]
 fn bench_loops_measure_both_sides() -> TestResult {
-    use crate::bench::{self, Impl};
     let p = prefix("bench");
-    for which in [Impl::Raw, Impl::Ours] {
-        let ready = AtomicBool::new(false);
-        let (w, r) = std::thread::scope(|s| {
-            let reader = s.spawn(|| bench::reader(&p, which, 4096, 200, Duration::from_secs(30), || ready.store(true, Ordering::SeqCst)));
-            let w = bench::writer(&p, which, 4096, 200, Duration::from_micros(200), || ready.load(Ordering::SeqCst));
-            (w, reader.join())
+    let ready = AtomicBool::new(false);
+    let (w, r) = std::thread::scope(|s| {
+        let reader = s.spawn(|| {
+            crate::bench::reader(&p, 4096, 200, Duration::from_secs(30), || {
+                ready.store(true, Ordering::SeqCst)
+            })
         });
-        let w = w?;
-        let r = r.map_err(|_| "reader thread panicked")??;
-        assert_eq!(w.len(), 200, "{which:?}: one latency per write");
-        assert!(!r.is_empty() && r.len() <= 200, "{which:?}: one latency per version seen, got {}", r.len());
-    }
+        let w = crate::bench::writer(&p, 4096, 200, Duration::ZERO, || {
+            ready.load(Ordering::SeqCst)
+        });
+        (w, reader.join())
+    });
+    let (w, r) = (w?, r.map_err(|_| "reader thread panicked")??);
+    assert_eq!(
+        (w.raw.len(), w.ours.len()),
+        (200, 200),
+        "one latency per write"
+    );
+    // In lockstep the reader takes every version of both sides.
+    assert_eq!((r.raw.len(), r.ours.len()), (200, 200));
     Ok(())
 }

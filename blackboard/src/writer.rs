@@ -59,19 +59,29 @@ impl Writer {
     }
 
     /// Publishes a new version starting from a copy of the previous one.
-    pub fn publish_update(&mut self, fill: &mut dyn FnMut(&mut [u8])) -> Result<u64, BlackboardError> {
+    pub fn publish_update(
+        &mut self,
+        fill: &mut dyn FnMut(&mut [u8]),
+    ) -> Result<u64, BlackboardError> {
         self.send(true, fill)
     }
 
     #[inline]
-    fn send(&mut self, copy_previous: bool, fill: &mut dyn FnMut(&mut [u8])) -> Result<u64, BlackboardError> {
+    fn send(
+        &mut self,
+        copy_previous: bool,
+        fill: &mut dyn FnMut(&mut [u8]),
+    ) -> Result<u64, BlackboardError> {
         let version = self.version + 1;
         let fail = |e: &dyn core::fmt::Debug| BlackboardError::Send {
             name: self.name.clone(),
             version,
             detail: format!("{e:?}"),
         };
-        let mut sample = self.publisher.loan_slice_uninit(self.size).map_err(|e| fail(&e))?;
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(self.size)
+            .map_err(|e| fail(&e))?;
         let payload = sample.payload_mut();
         let len = payload.len();
         let ptr = payload.as_mut_ptr().cast::<u8>();
@@ -86,7 +96,8 @@ impl Writer {
             match &self.last {
                 // SAFETY: see `LastSent`: the previous payload, `len` bytes, held by the
                 // publisher's history and never the area just loaned.
-                Some(prev) => area.copy_from_slice(unsafe { std::slice::from_raw_parts(prev.0.as_ptr(), len) }),
+                Some(prev) => area
+                    .copy_from_slice(unsafe { std::slice::from_raw_parts(prev.0.as_ptr(), len) }),
                 None => area.fill(0),
             }
         }

@@ -90,14 +90,13 @@ impl Module for Ping {
     fn control(&mut self, _c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let back = io.sensor_in.get(0) as u64;
         let answered = self.sent.is_some() && back == self.seq && !io.sensor_in.is_stale(0);
-        if answered {
-            if let Some(t) = self.sent.take() {
+        if answered
+            && let Some(t) = self.sent.take() {
                 let ns = t.elapsed().as_nanos() as u64;
                 if let Ok(mut s) = STATS.lock() {
                     s.rtt_ns.push(ns);
                 }
             }
-        }
         // No answer for a long time: the peer was not connected yet; send the next number.
         if self.sent.is_some_and(|t| t.elapsed().as_millis() > 50) {
             self.sent = None;

@@ -60,14 +60,14 @@ impl Module for Supervisor {
     }
 
     fn sense(&mut self, _c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
-        let sp = if self.step % 2 == 0 { self.low } else { self.high };
+        let sp = if self.step.is_multiple_of(2) { self.low } else { self.high };
         io.sensor_out.set(0, sp - io.sensor_in.get(0));
         Ok(())
     }
 
     fn control(&mut self, c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let step = (c.t() / self.hold) as u64;
-        let sp = if step % 2 == 0 { self.low } else { self.high };
+        let sp = if step.is_multiple_of(2) { self.low } else { self.high };
         io.control_out.set(0, sp);
         let sec = c.t() as u64;
         let every_second = (c.t() - sec as f64) < c.dt();

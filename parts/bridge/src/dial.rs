@@ -52,7 +52,9 @@ impl Dialler {
     /// Runs until the stop flag is set. Port setup errors are returned at once through `ready`.
     pub fn run(self, ready: std::sync::mpsc::Sender<Result<(), String>>) {
         let made = (|| {
-            let node = self.transport.node(&format!("bridge-{}-to-{}", self.me, self.peer.name))?;
+            let node = self
+                .transport
+                .node(&format!("bridge-{}-to-{}", self.me, self.peer.name))?;
             let subs = self
                 .dir
                 .edges
@@ -82,7 +84,9 @@ impl Dialler {
                     last_error.clear();
                     match self.forward(&mut *conn, &mut subs) {
                         Outcome::Stopped => return,
-                        Outcome::Lost(why) => tracing::warn!(peer = %self.peer.name, "link to {} lost: {why}; reconnecting", self.peer.name),
+                        Outcome::Lost(why) => {
+                            tracing::warn!(peer = %self.peer.name, "link to {} lost: {why}; reconnecting", self.peer.name)
+                        }
                     }
                 }
                 Err(e) => {
@@ -115,18 +119,26 @@ impl Dialler {
         let addr = self.resolve()?;
         let tcp = TcpStream::connect_timeout(&addr, PEER_TIMEOUT).map_err(|e| e.to_string())?;
         tcp.set_nodelay(true).map_err(|e| e.to_string())?;
-        tcp.set_read_timeout(Some(PEER_TIMEOUT)).map_err(|e| e.to_string())?;
-        tcp.set_write_timeout(Some(PEER_TIMEOUT)).map_err(|e| e.to_string())?;
+        tcp.set_read_timeout(Some(PEER_TIMEOUT))
+            .map_err(|e| e.to_string())?;
+        tcp.set_write_timeout(Some(PEER_TIMEOUT))
+            .map_err(|e| e.to_string())?;
         let mut conn: Box<dyn Conn> = match &self.tls {
             Some(t) => Box::new(t.connect(&self.peer.name, tcp).map_err(|e| e.to_string())?),
             None => Box::new(tcp),
         };
-        let hello = Message::Hello { host: self.me.clone(), system: self.system.clone(), layout: self.dir.layout() };
+        let hello = Message::Hello {
+            host: self.me.clone(),
+            system: self.system.clone(),
+            layout: self.dir.layout(),
+        };
         let mut buf = Vec::new();
         send(&mut *conn, &hello, &mut buf).map_err(|e| format!("sending hello: {e}"))?;
         match FrameReader::new().next(&mut *conn) {
             Ok(Message::Welcome { .. }) => Ok(conn),
-            Ok(Message::Refuse { reason }) => Err(format!("refused by {}: {reason}", self.peer.name)),
+            Ok(Message::Refuse { reason }) => {
+                Err(format!("refused by {}: {reason}", self.peer.name))
+            }
             Ok(m) => Err(format!("unexpected {} frame in answer to hello", m.kind())),
             Err(ReadError::Timeout) => Err("no answer to hello".into()),
             Err(e) => Err(format!("handshake: {e}")),
@@ -150,7 +162,11 @@ impl Dialler {
                 if let Err(e) = s.poll() {
                     tracing::debug!("{e}");
                 }
-                let (Some(h), Some(values)) = (s.header(), s.values()) else { continue };
+                // Hand the replaced sample back at once: only the newest is kept borrowed.
+                s.release();
+                let (Some(h), Some(values)) = (s.header(), s.values()) else {
+                    continue;
+                };
                 if h.seq == sent_seq[i] {
                     continue;
                 }
@@ -167,7 +183,9 @@ impl Dialler {
                     return Outcome::Lost(e.to_string());
                 }
                 self.stats.samples.fetch_add(1, Ordering::Relaxed);
-                self.stats.bytes.fetch_add(buf.len() as u64, Ordering::Relaxed);
+                self.stats
+                    .bytes
+                    .fetch_add(buf.len() as u64, Ordering::Relaxed);
                 last_write = now;
                 any = true;
             }

@@ -28,14 +28,24 @@ pub const MAX_PAYLOAD: usize = 16 << 20;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Message<'a> {
     /// First frame of a link: who dials, for which system, and a digest of the edges it will send.
-    Hello { host: String, system: String, layout: u64 },
+    Hello {
+        host: String,
+        system: String,
+        layout: u64,
+    },
     /// The listener accepts the link.
     Welcome { host: String },
     /// The listener refuses the link; the reason is logged on both sides.
     Refuse { reason: String },
     /// The newest value of one edge. `edge` indexes the pair's edge list both bridges derive from
     /// the config; `age_ns` is how old the sample was on the sender's clock when sent.
-    Sample { edge: u32, seq: u64, age_ns: u64, flags: u64, values: Cow<'a, [f64]> },
+    Sample {
+        edge: u32,
+        seq: u64,
+        age_ns: u64,
+        flags: u64,
+        values: Cow<'a, [f64]>,
+    },
     /// Sent when nothing else was for a while, so a silent link is told from a dead one.
     Heartbeat,
 }
@@ -86,7 +96,8 @@ pub fn encode(msg: &Message<'_>, out: &mut Vec<u8>) -> Result<(), FrameError> {
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
     out.extend_from_slice(&[0; 4]);
-    bincode::serde::encode_into_std_write(msg, out, config()).map_err(|e| FrameError::Malformed(e.to_string()))?;
+    bincode::serde::encode_into_std_write(msg, out, config())
+        .map_err(|e| FrameError::Malformed(e.to_string()))?;
     let len = out.len() - HEADER_LEN;
     if len > MAX_PAYLOAD {
         return Err(FrameError::TooLarge(len));
@@ -103,7 +114,10 @@ pub fn decode_header(h: &[u8; HEADER_LEN]) -> Result<usize, FrameError> {
     }
     let version = u16::from_le_bytes([h[4], h[5]]);
     if version != PROTOCOL_VERSION {
-        return Err(FrameError::Version { theirs: version, ours: PROTOCOL_VERSION });
+        return Err(FrameError::Version {
+            theirs: version,
+            ours: PROTOCOL_VERSION,
+        });
     }
     let len = u32::from_le_bytes([h[6], h[7], h[8], h[9]]) as usize;
     if len > MAX_PAYLOAD {
@@ -114,8 +128,8 @@ pub fn decode_header(h: &[u8; HEADER_LEN]) -> Result<usize, FrameError> {
 
 /// Decodes a payload whose length the header gave.
 pub fn decode_payload(p: &[u8]) -> Result<Message<'static>, FrameError> {
-    let (msg, used): (Message<'static>, usize) =
-        bincode::serde::decode_from_slice(p, config()).map_err(|e| FrameError::Malformed(e.to_string()))?;
+    let (msg, used): (Message<'static>, usize) = bincode::serde::decode_from_slice(p, config())
+        .map_err(|e| FrameError::Malformed(e.to_string()))?;
     if used != p.len() {
         return Err(FrameError::Trailing(p.len() - used));
     }
@@ -136,7 +150,9 @@ pub fn decode(buf: &[u8]) -> Result<Option<(Message<'static>, usize)>, FrameErro
         return Ok(None);
     };
     let len = decode_header(h)?;
-    let Some(payload) = buf.get(HEADER_LEN..HEADER_LEN + len) else { return Ok(None) };
+    let Some(payload) = buf.get(HEADER_LEN..HEADER_LEN + len) else {
+        return Ok(None);
+    };
     Ok(Some((decode_payload(payload)?, HEADER_LEN + len)))
 }
 
@@ -146,7 +162,13 @@ mod tests {
     use proptest::prelude::*;
 
     fn sample(values: Vec<f64>) -> Message<'static> {
-        Message::Sample { edge: 3, seq: 7, age_ns: 1200, flags: 0, values: Cow::Owned(values) }
+        Message::Sample {
+            edge: 3,
+            seq: 7,
+            age_ns: 1200,
+            flags: 0,
+            values: Cow::Owned(values),
+        }
     }
 
     #[test]
@@ -166,7 +188,13 @@ mod tests {
         encode(&Message::Heartbeat, &mut out).unwrap();
         out[4..6].copy_from_slice(&9u16.to_le_bytes());
         let e = decode(&out).unwrap_err();
-        assert_eq!(e, FrameError::Version { theirs: 9, ours: PROTOCOL_VERSION });
+        assert_eq!(
+            e,
+            FrameError::Version {
+                theirs: 9,
+                ours: PROTOCOL_VERSION
+            }
+        );
         assert!(e.to_string().contains("version 9"));
     }
 
@@ -175,13 +203,19 @@ mod tests {
         let mut h = Vec::from(MAGIC);
         h.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
         h.extend_from_slice(&(MAX_PAYLOAD as u32 + 1).to_le_bytes());
-        assert_eq!(decode(&h).unwrap_err(), FrameError::TooLarge(MAX_PAYLOAD + 1));
+        assert_eq!(
+            decode(&h).unwrap_err(),
+            FrameError::TooLarge(MAX_PAYLOAD + 1)
+        );
     }
 
     #[test]
     fn garbage_is_refused_from_its_first_byte() {
         assert!(matches!(decode(b"G"), Err(FrameError::Magic(_))));
-        assert!(matches!(decode(b"GET / HTTP/1.1\r\n"), Err(FrameError::Magic(_))));
+        assert!(matches!(
+            decode(b"GET / HTTP/1.1\r\n"),
+            Err(FrameError::Magic(_))
+        ));
         assert_eq!(decode(b"MC"), Ok(None));
     }
 
@@ -197,12 +231,29 @@ mod tests {
 
     fn any_message() -> impl Strategy<Value = Message<'static>> {
         prop_oneof![
-            (".{0,20}", ".{0,20}", any::<u64>()).prop_map(|(host, system, layout)| Message::Hello { host, system, layout }),
+            (".{0,20}", ".{0,20}", any::<u64>()).prop_map(|(host, system, layout)| {
+                Message::Hello {
+                    host,
+                    system,
+                    layout,
+                }
+            }),
             ".{0,20}".prop_map(|host| Message::Welcome { host }),
             ".{0,40}".prop_map(|reason| Message::Refuse { reason }),
-            (any::<u32>(), any::<u64>(), any::<u64>(), any::<u64>(), proptest::collection::vec(any::<f64>(), 0..64)).prop_map(
-                |(edge, seq, age_ns, flags, v)| Message::Sample { edge, seq, age_ns, flags, values: Cow::Owned(v) }
-            ),
+            (
+                any::<u32>(),
+                any::<u64>(),
+                any::<u64>(),
+                any::<u64>(),
+                proptest::collection::vec(any::<f64>(), 0..64)
+            )
+                .prop_map(|(edge, seq, age_ns, flags, v)| Message::Sample {
+                    edge,
+                    seq,
+                    age_ns,
+                    flags,
+                    values: Cow::Owned(v)
+                }),
             Just(Message::Heartbeat),
         ]
     }
@@ -210,10 +261,28 @@ mod tests {
     /// Equality that treats NaN payloads bit for bit (NaN != NaN under PartialEq).
     fn same(a: &Message<'_>, b: &Message<'_>) -> bool {
         match (a, b) {
-            (Message::Sample { values: va, edge: ea, seq: sa, age_ns: aa, flags: fa }, Message::Sample { values: vb, edge: eb, seq: sb, age_ns: ab, flags: fb }) => {
+            (
+                Message::Sample {
+                    values: va,
+                    edge: ea,
+                    seq: sa,
+                    age_ns: aa,
+                    flags: fa,
+                },
+                Message::Sample {
+                    values: vb,
+                    edge: eb,
+                    seq: sb,
+                    age_ns: ab,
+                    flags: fb,
+                },
+            ) => {
                 (ea, sa, aa, fa) == (eb, sb, ab, fb)
                     && va.len() == vb.len()
-                    && va.iter().zip(vb.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
+                    && va
+                        .iter()
+                        .zip(vb.iter())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
             }
             _ => a == b,
         }

@@ -20,6 +20,9 @@
 //!
 //! [`run`] starts all of that for one host and returns when the stop flag is set.
 
+// Tests may unwrap; the library itself never does on input from sockets or files.
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod dial;
 pub mod frame;
 pub mod link;
@@ -77,21 +80,41 @@ pub struct BridgeReport {
 
 /// Runs `plan`'s bridge under the iceoryx2 prefix `prefix` until `stop` is set. `on_ready` runs
 /// once every port exists and the listener is bound.
-pub fn run(plan: &BridgePlan, prefix: &str, stop: Arc<AtomicBool>, on_ready: impl FnOnce()) -> Result<BridgeReport, BridgeError> {
+pub fn run(
+    plan: &BridgePlan,
+    prefix: &str,
+    stop: Arc<AtomicBool>,
+    on_ready: impl FnOnce(),
+) -> Result<BridgeReport, BridgeError> {
     let transport = Transport::new(prefix)?;
-    let tls = plan.host.tls.as_ref().map(tls::TlsContext::load).transpose()?;
+    let tls = plan
+        .host
+        .tls
+        .as_ref()
+        .map(tls::TlsContext::load)
+        .transpose()?;
     let me = plan.host.name.clone();
     let (ready_tx, ready_rx) = mpsc::channel();
     let mut threads = Vec::new();
     let spawn = |name: String, f: Box<dyn FnOnce() + Send>| {
-        std::thread::Builder::new().name(name.clone()).spawn(f).map_err(|e| BridgeError::Thread { thread: name, detail: e.to_string() })
+        std::thread::Builder::new()
+            .name(name.clone())
+            .spawn(f)
+            .map_err(|e| BridgeError::Thread {
+                thread: name,
+                detail: e.to_string(),
+            })
     };
 
     let mut slots = Vec::new();
     let mut received = Vec::new();
     for (peer, dir) in &plan.incoming {
         let (tx, rx) = mpsc::channel();
-        slots.push(listen::PeerSlot { host: peer.clone(), layout: dir.layout(), tx });
+        slots.push(listen::PeerSlot {
+            host: peer.clone(),
+            layout: dir.layout(),
+            tx,
+        });
         let stats = Arc::new(LinkStats::default());
         received.push((peer.name.clone(), stats.clone()));
         let inbound = listen::Inbound {
@@ -105,14 +128,34 @@ pub fn run(plan: &BridgePlan, prefix: &str, stop: Arc<AtomicBool>, on_ready: imp
             stats,
         };
         let ready = ready_tx.clone();
-        threads.push(spawn(format!("from-{}", peer.name), Box::new(move || inbound.run(rx, ready)))?);
+        threads.push(spawn(
+            format!("from-{}", peer.name),
+            Box::new(move || inbound.run(rx, ready)),
+        )?);
     }
     if !plan.incoming.is_empty() {
-        let listener = TcpListener::bind(&plan.host.listen).map_err(|e| BridgeError::Bind { addr: plan.host.listen.clone(), detail: e.to_string() })?;
+        let listener = TcpListener::bind(&plan.host.listen).map_err(|e| BridgeError::Bind {
+            addr: plan.host.listen.clone(),
+            detail: e.to_string(),
+        })?;
         // Non-blocking so the accept loop sees the stop flag.
-        listener.set_nonblocking(true).map_err(|e| BridgeError::Bind { addr: plan.host.listen.clone(), detail: e.to_string() })?;
-        let (system, me, slots, tls, stop) = (plan.system.clone(), me.clone(), Arc::new(slots), tls.clone(), stop.clone());
-        threads.push(spawn("accept".into(), Box::new(move || listen::accept_loop(listener, system, me, slots, tls, stop)))?);
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| BridgeError::Bind {
+                addr: plan.host.listen.clone(),
+                detail: e.to_string(),
+            })?;
+        let (system, me, slots, tls, stop) = (
+            plan.system.clone(),
+            me.clone(),
+            Arc::new(slots),
+            tls.clone(),
+            stop.clone(),
+        );
+        threads.push(spawn(
+            "accept".into(),
+            Box::new(move || listen::accept_loop(listener, system, me, slots, tls, stop)),
+        )?);
     }
     let mut sent = Vec::new();
     for (peer, dir) in &plan.outgoing {
@@ -130,7 +173,10 @@ pub fn run(plan: &BridgePlan, prefix: &str, stop: Arc<AtomicBool>, on_ready: imp
             stats,
         };
         let ready = ready_tx.clone();
-        threads.push(spawn(format!("to-{}", peer.name), Box::new(move || d.run(ready)))?);
+        threads.push(spawn(
+            format!("to-{}", peer.name),
+            Box::new(move || d.run(ready)),
+        )?);
     }
     drop(ready_tx);
     let mut failed = None;
@@ -155,11 +201,27 @@ pub fn run(plan: &BridgePlan, prefix: &str, stop: Arc<AtomicBool>, on_ready: imp
         let _ = t.join();
     }
     if let Some(detail) = failed {
-        return Err(BridgeError::Thread { thread: "ports".into(), detail });
+        return Err(BridgeError::Thread {
+            thread: "ports".into(),
+            detail,
+        });
     }
     let load = |s: &AtomicU64| s.load(Ordering::Relaxed);
     Ok(BridgeReport {
-        sent: sent.iter().map(|(p, s)| (p.clone(), load(&s.connects), load(&s.samples), load(&s.bytes))).collect(),
-        received: received.iter().map(|(p, s)| (p.clone(), load(&s.samples))).collect(),
+        sent: sent
+            .iter()
+            .map(|(p, s)| {
+                (
+                    p.clone(),
+                    load(&s.connects),
+                    load(&s.samples),
+                    load(&s.bytes),
+                )
+            })
+            .collect(),
+        received: received
+            .iter()
+            .map(|(p, s)| (p.clone(), load(&s.samples)))
+            .collect(),
     })
 }

@@ -72,7 +72,9 @@ impl FrameReader {
                 Err(e) => {
                     self.buf.truncate(old);
                     match e.kind() {
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => return Err(ReadError::Timeout),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => {
+                            return Err(ReadError::Timeout);
+                        }
                         io::ErrorKind::Interrupted => {}
                         _ => return Err(ReadError::Io(e)),
                     }
@@ -119,7 +121,13 @@ mod tests {
     fn frames_survive_timeouts_in_the_middle() {
         let msgs = [
             Message::Heartbeat,
-            Message::Sample { edge: 1, seq: 2, age_ns: 3, flags: 0, values: Cow::Owned((0..5000).map(f64::from).collect()) },
+            Message::Sample {
+                edge: 1,
+                seq: 2,
+                age_ns: 3,
+                flags: 0,
+                values: Cow::Owned((0..5000).map(f64::from).collect()),
+            },
             Message::Welcome { host: "b".into() },
         ];
         let mut data = Vec::new();
@@ -128,7 +136,12 @@ mod tests {
             frame::encode(m, &mut one).unwrap();
             data.extend_from_slice(&one);
         }
-        let mut src = Trickle { data, at: 0, step: 777, timed_out: false };
+        let mut src = Trickle {
+            data,
+            at: 0,
+            step: 777,
+            timed_out: false,
+        };
         let mut r = FrameReader::new();
         let mut got = Vec::new();
         while got.len() < msgs.len() {
@@ -146,6 +159,9 @@ mod tests {
     #[test]
     fn garbage_ends_the_stream_with_a_frame_error() {
         let mut src: &[u8] = b"\x00\x01garbage that is not a bridge";
-        assert!(matches!(FrameReader::new().next(&mut src), Err(ReadError::Frame(FrameError::Magic(_)))));
+        assert!(matches!(
+            FrameReader::new().next(&mut src),
+            Err(ReadError::Frame(FrameError::Magic(_)))
+        ));
     }
 }

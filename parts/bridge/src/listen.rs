@@ -45,21 +45,33 @@ pub struct PeerSlot {
 
 /// Accepts connections until stopped; each handshake runs on its own short-lived thread, so a
 /// slow or hostile client never holds up the others.
-pub fn accept_loop(listener: TcpListener, system: String, me: String, peers: Arc<Vec<PeerSlot>>, tls: Option<TlsContext>, stop: Arc<AtomicBool>) {
+pub fn accept_loop(
+    listener: TcpListener,
+    system: String,
+    me: String,
+    peers: Arc<Vec<PeerSlot>>,
+    tls: Option<TlsContext>,
+    stop: Arc<AtomicBool>,
+) {
     while !stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((tcp, from)) => {
-                let (system, me, peers, tls) = (system.clone(), me.clone(), peers.clone(), tls.clone());
-                let spawned = std::thread::Builder::new().name("bridge-handshake".into()).spawn(move || {
-                    if let Err(why) = handshake(tcp, from, &system, &me, &peers, tls.as_ref()) {
-                        tracing::warn!(%from, "refused connection from {from}: {why}");
-                    }
-                });
+                let (system, me, peers, tls) =
+                    (system.clone(), me.clone(), peers.clone(), tls.clone());
+                let spawned = std::thread::Builder::new()
+                    .name("bridge-handshake".into())
+                    .spawn(move || {
+                        if let Err(why) = handshake(tcp, from, &system, &me, &peers, tls.as_ref()) {
+                            tracing::warn!(%from, "refused connection from {from}: {why}");
+                        }
+                    });
                 if let Err(e) = spawned {
                     tracing::warn!("cannot start a handshake thread: {e}");
                 }
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(Duration::from_millis(10)),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(10))
+            }
             Err(e) => {
                 tracing::warn!("accept failed: {e}");
                 std::thread::sleep(Duration::from_millis(100));
@@ -68,22 +80,38 @@ pub fn accept_loop(listener: TcpListener, system: String, me: String, peers: Arc
     }
 }
 
-fn handshake(tcp: TcpStream, from: SocketAddr, system: &str, me: &str, peers: &[PeerSlot], tls: Option<&TlsContext>) -> Result<(), String> {
+fn handshake(
+    tcp: TcpStream,
+    from: SocketAddr,
+    system: &str,
+    me: &str,
+    peers: &[PeerSlot],
+    tls: Option<&TlsContext>,
+) -> Result<(), String> {
     let io = |e: std::io::Error| e.to_string();
     tcp.set_nonblocking(false).map_err(io)?;
     tcp.set_nodelay(true).map_err(io)?;
     tcp.set_read_timeout(Some(PEER_TIMEOUT)).map_err(io)?;
     tcp.set_write_timeout(Some(PEER_TIMEOUT)).map_err(io)?;
-    let hs = Handshake { from, system, me, peers };
+    let hs = Handshake {
+        from,
+        system,
+        me,
+        peers,
+    };
     match tls {
         Some(t) => {
             let mut s = t.accept(tcp).map_err(|e| e.to_string())?;
             // Drive the handshake now: a peer without a certificate of our CA fails here.
             while s.conn.is_handshaking() {
-                s.conn.complete_io(&mut s.sock).map_err(|e| format!("TLS handshake: {e}"))?;
+                s.conn
+                    .complete_io(&mut s.sock)
+                    .map_err(|e| format!("TLS handshake: {e}"))?;
             }
             // The chain is verified; the certificate must also name the host the peer claims.
-            hs.finish(s, |s, host| check_peer_identity(&s.conn, host).map_err(|e| e.to_string()))
+            hs.finish(s, |s, host| {
+                check_peer_identity(&s.conn, host).map_err(|e| e.to_string())
+            })
         }
         None => hs.finish(tcp, |_, _| Ok(())),
     }
@@ -98,39 +126,83 @@ struct Handshake<'a> {
 
 impl Handshake<'_> {
     /// Reads and checks the hello, answers it, and hands the link to the peer's receiver.
-    fn finish<C: Conn + 'static>(&self, mut conn: C, identity: impl Fn(&C, &str) -> Result<(), String>) -> Result<(), String> {
+    fn finish<C: Conn + 'static>(
+        &self,
+        mut conn: C,
+        identity: impl Fn(&C, &str) -> Result<(), String>,
+    ) -> Result<(), String> {
         let (me, system) = (self.me, self.system);
         let mut reader = FrameReader::new();
         let mut buf = Vec::new();
         let mut refuse = |conn: &mut C, reason: String| {
-            let _ = send(conn, &Message::Refuse { reason: reason.clone() }, &mut buf);
+            let _ = send(
+                conn,
+                &Message::Refuse {
+                    reason: reason.clone(),
+                },
+                &mut buf,
+            );
             reason
         };
         let hello = match reader.next(&mut conn) {
             Ok(m) => m,
             // Answered in our own version, so the peer can name both versions in its error.
-            Err(ReadError::Frame(e @ FrameError::Version { .. })) => return Err(refuse(&mut conn, e.to_string())),
+            Err(ReadError::Frame(e @ FrameError::Version { .. })) => {
+                return Err(refuse(&mut conn, e.to_string()));
+            }
             Err(ReadError::Timeout) => return Err("no hello within the timeout".into()),
             Err(e) => return Err(e.to_string()),
         };
-        let Message::Hello { host, system: their_system, layout } = hello else {
-            return Err(refuse(&mut conn, format!("expected hello, got a {} frame", hello.kind())));
+        let Message::Hello {
+            host,
+            system: their_system,
+            layout,
+        } = hello
+        else {
+            return Err(refuse(
+                &mut conn,
+                format!("expected hello, got a {} frame", hello.kind()),
+            ));
         };
         if their_system != system {
-            return Err(refuse(&mut conn, format!("peer runs system '{their_system}', this bridge runs '{system}'")));
+            return Err(refuse(
+                &mut conn,
+                format!("peer runs system '{their_system}', this bridge runs '{system}'"),
+            ));
         }
         let Some(slot) = self.peers.iter().find(|p| p.host.name == host) else {
-            return Err(refuse(&mut conn, format!("host '{host}' sends nothing to host '{me}' in this config")));
+            return Err(refuse(
+                &mut conn,
+                format!("host '{host}' sends nothing to host '{me}' in this config"),
+            ));
         };
         if layout != slot.layout {
-            return Err(refuse(&mut conn, format!("host '{host}' has another list of edges to '{me}': are both bridges on the same config?")));
+            return Err(refuse(
+                &mut conn,
+                format!(
+                    "host '{host}' has another list of edges to '{me}': are both bridges on the same config?"
+                ),
+            ));
         }
         if let Err(e) = identity(&conn, &host) {
             return Err(refuse(&mut conn, e));
         }
-        send(&mut conn, &Message::Welcome { host: me.to_string() }, &mut buf).map_err(|e| e.to_string())?;
+        send(
+            &mut conn,
+            &Message::Welcome {
+                host: me.to_string(),
+            },
+            &mut buf,
+        )
+        .map_err(|e| e.to_string())?;
         tracing::info!(peer = %host, "link from {host} ({}) accepted", self.from);
-        slot.tx.send(Accepted { conn: Box::new(conn), reader, from: self.from }).map_err(|_| "the bridge is stopping".to_string())
+        slot.tx
+            .send(Accepted {
+                conn: Box::new(conn),
+                reader,
+                from: self.from,
+            })
+            .map_err(|_| "the bridge is stopping".to_string())
     }
 }
 
@@ -149,7 +221,9 @@ pub struct Inbound {
 impl Inbound {
     pub fn run(self, links: Receiver<Accepted>, ready: Sender<Result<(), String>>) {
         let made = (|| {
-            let node = self.transport.node(&format!("bridge-{}-from-{}", self.me, self.peer.name))?;
+            let node = self
+                .transport
+                .node(&format!("bridge-{}-from-{}", self.me, self.peer.name))?;
             let pubs = self
                 .dir
                 .edges
@@ -200,9 +274,18 @@ impl Inbound {
                 Err(TryRecvError::Empty | TryRecvError::Disconnected) => {}
             }
             let down = match l.reader.next(&mut *l.conn) {
-                Ok(Message::Sample { edge, seq: _, age_ns, flags, values }) => {
+                Ok(Message::Sample {
+                    edge,
+                    seq: _,
+                    age_ns,
+                    flags,
+                    values,
+                }) => {
                     last_rx = mono_ns();
-                    match (pubs.get_mut(edge as usize), self.dir.edges.get(edge as usize)) {
+                    match (
+                        pubs.get_mut(edge as usize),
+                        self.dir.edges.get(edge as usize),
+                    ) {
                         (Some(p), Some(e)) if values.len() == e.width => {
                             let stamp = last_rx.saturating_sub(age_ns).max(1);
                             if let Err(err) = p.send_flagged(&values, stamp, flags) {
@@ -212,8 +295,17 @@ impl Inbound {
                             last[edge as usize] = Some(values.into_owned());
                             None
                         }
-                        (Some(_), Some(e)) => Some(format!("sample of edge {}.{} has {} elements, expected {}", e.module, e.kind, values.len(), e.width)),
-                        _ => Some(format!("sample for edge index {edge}, but only {} edge(s) cross", pubs.len())),
+                        (Some(_), Some(e)) => Some(format!(
+                            "sample of edge {}.{} has {} elements, expected {}",
+                            e.module,
+                            e.kind,
+                            values.len(),
+                            e.width
+                        )),
+                        _ => Some(format!(
+                            "sample for edge index {edge}, but only {} edge(s) cross",
+                            pubs.len()
+                        )),
                     }
                 }
                 Ok(Message::Heartbeat) => {
@@ -221,7 +313,9 @@ impl Inbound {
                     None
                 }
                 Ok(m) => Some(format!("unexpected {} frame", m.kind())),
-                Err(ReadError::Timeout) if mono_ns() - last_rx > SILENCE_NS => Some(format!("silent for {} ms", SILENCE_NS / 1_000_000)),
+                Err(ReadError::Timeout) if mono_ns() - last_rx > SILENCE_NS => {
+                    Some(format!("silent for {} ms", SILENCE_NS / 1_000_000))
+                }
                 Err(ReadError::Timeout) => None,
                 Err(e) => Some(e.to_string()),
             };

@@ -79,10 +79,18 @@ fn crossings(sys: &System) -> BTreeSet<(String, String, String, u8, usize)> {
     let mut set = BTreeSet::new();
     for c in &sys.connections {
         let (from, to) = (&sys.modules[c.from_module], &sys.modules[c.to_module]);
-        let (Some(hf), Some(ht)) = (&sys.parts[from.part].host, &sys.parts[to.part].host) else { continue };
+        let (Some(hf), Some(ht)) = (&sys.parts[from.part].host, &sys.parts[to.part].host) else {
+            continue;
+        };
         if hf != ht {
             let width = from.interface.edge(c.from_kind).width();
-            set.insert((hf.clone(), ht.clone(), from.name.clone(), kind_index(c.from_kind), width));
+            set.insert((
+                hf.clone(),
+                ht.clone(),
+                from.name.clone(),
+                kind_index(c.from_kind),
+                width,
+            ));
         }
     }
     set
@@ -97,15 +105,28 @@ fn kind_index(k: EdgeKind) -> u8 {
     }
 }
 
-const KINDS: [EdgeKind; 4] = [EdgeKind::ControlIn, EdgeKind::ControlOut, EdgeKind::SensorIn, EdgeKind::SensorOut];
+const KINDS: [EdgeKind; 4] = [
+    EdgeKind::ControlIn,
+    EdgeKind::ControlOut,
+    EdgeKind::SensorIn,
+    EdgeKind::SensorOut,
+];
 
 fn direction(sys: &System, from: &str, to: &str) -> Direction {
     let edges = crossings(sys)
         .into_iter()
         .filter(|(f, t, ..)| f == from && t == to)
-        .map(|(_, _, module, k, width)| CrossEdge { module, kind: KINDS[usize::from(k)], width })
+        .map(|(_, _, module, k, width)| CrossEdge {
+            module,
+            kind: KINDS[usize::from(k)],
+            width,
+        })
         .collect();
-    Direction { from: from.to_string(), to: to.to_string(), edges }
+    Direction {
+        from: from.to_string(),
+        to: to.to_string(),
+        edges,
+    }
 }
 
 /// Whether any edge crosses hosts (the launcher starts a bridge only then).
@@ -115,10 +136,19 @@ pub fn has_crossings(sys: &System) -> bool {
 
 /// The plan of `host`'s bridge.
 pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
-    let me = sys.hosts.iter().find(|h| h.name == host).ok_or_else(|| PlanError::UnknownHost {
-        name: host.to_string(),
-        known: sys.hosts.iter().map(|h| h.name.as_str()).collect::<Vec<_>>().join(", "),
-    })?;
+    let me = sys
+        .hosts
+        .iter()
+        .find(|h| h.name == host)
+        .ok_or_else(|| PlanError::UnknownHost {
+            name: host.to_string(),
+            known: sys
+                .hosts
+                .iter()
+                .map(|h| h.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })?;
     let mut outgoing = Vec::new();
     let mut incoming = Vec::new();
     for peer in sys.hosts.iter().filter(|h| h.name != host) {
@@ -131,5 +161,10 @@ pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
             incoming.push((peer.clone(), inc));
         }
     }
-    Ok(BridgePlan { system: sys.name.clone(), host: me.clone(), outgoing, incoming })
+    Ok(BridgePlan {
+        system: sys.name.clone(),
+        host: me.clone(),
+        outgoing,
+        incoming,
+    })
 }

@@ -13,7 +13,9 @@ use std::sync::Arc;
 use mca_config::HostTls;
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer, ServerName};
-use rustls::{ClientConfig, ClientConnection, RootCertStore, ServerConfig, ServerConnection, StreamOwned};
+use rustls::{
+    ClientConfig, ClientConnection, RootCertStore, ServerConfig, ServerConnection, StreamOwned,
+};
 
 /// A TLS setup or certificate problem, naming the file concerned.
 #[derive(Debug, thiserror::Error)]
@@ -33,7 +35,10 @@ pub enum TlsError {
 }
 
 fn file_err(path: &Path, detail: impl ToString) -> TlsError {
-    TlsError::File { path: path.to_path_buf(), detail: detail.to_string() }
+    TlsError::File {
+        path: path.to_path_buf(),
+        detail: detail.to_string(),
+    }
 }
 
 fn certs(path: &Path) -> Result<Vec<CertificateDer<'static>>, TlsError> {
@@ -84,9 +89,10 @@ impl TlsContext {
         let roots = roots(&files.ca)?;
         let chain = certs(&files.cert)?;
         let key = key(&files.key)?;
-        let verifier = rustls::server::WebPkiClientVerifier::builder_with_provider(roots.clone(), provider())
-            .build()
-            .map_err(|e| TlsError::Setup(e.to_string()))?;
+        let verifier =
+            rustls::server::WebPkiClientVerifier::builder_with_provider(roots.clone(), provider())
+                .build()
+                .map_err(|e| TlsError::Setup(e.to_string()))?;
         let server = ServerConfig::builder_with_provider(provider())
             .with_safe_default_protocol_versions()
             .map_err(|e| TlsError::Setup(e.to_string()))?
@@ -99,52 +105,81 @@ impl TlsContext {
             .with_root_certificates(roots)
             .with_client_auth_cert(chain, key)
             .map_err(|e| file_err(&files.cert, e))?;
-        Ok(TlsContext { server: Arc::new(server), client: Arc::new(client) })
+        Ok(TlsContext {
+            server: Arc::new(server),
+            client: Arc::new(client),
+        })
     }
 
     /// Wraps an accepted socket; the handshake runs on first read or write.
     pub fn accept(&self, tcp: TcpStream) -> Result<ServerStream, TlsError> {
-        let conn = ServerConnection::new(self.server.clone()).map_err(|e| TlsError::Setup(e.to_string()))?;
+        let conn = ServerConnection::new(self.server.clone())
+            .map_err(|e| TlsError::Setup(e.to_string()))?;
         Ok(StreamOwned::new(conn, tcp))
     }
 
     /// Wraps a dialled socket to the bridge of host `peer`.
     pub fn connect(&self, peer: &str, tcp: TcpStream) -> Result<ClientStream, TlsError> {
-        let name = ServerName::try_from(peer.to_string()).map_err(|e| TlsError::Identity { host: peer.into(), detail: e.to_string() })?;
-        let conn = ClientConnection::new(self.client.clone(), name).map_err(|e| TlsError::Setup(e.to_string()))?;
+        let name = ServerName::try_from(peer.to_string()).map_err(|e| TlsError::Identity {
+            host: peer.into(),
+            detail: e.to_string(),
+        })?;
+        let conn = ClientConnection::new(self.client.clone(), name)
+            .map_err(|e| TlsError::Setup(e.to_string()))?;
         Ok(StreamOwned::new(conn, tcp))
     }
 }
 
 /// Checks that the dialler's (already chain-verified) certificate names `host`.
 pub fn check_peer_identity(conn: &ServerConnection, host: &str) -> Result<(), TlsError> {
-    let id = |detail: &str| TlsError::Identity { host: host.into(), detail: detail.into() };
-    let cert = conn.peer_certificates().and_then(|c| c.first()).ok_or_else(|| id("no client certificate"))?;
+    let id = |detail: &str| TlsError::Identity {
+        host: host.into(),
+        detail: detail.into(),
+    };
+    let cert = conn
+        .peer_certificates()
+        .and_then(|c| c.first())
+        .ok_or_else(|| id("no client certificate"))?;
     let ee = webpki::EndEntityCert::try_from(cert).map_err(|e| id(&e.to_string()))?;
     let name = ServerName::try_from(host).map_err(|e| id(&e.to_string()))?;
-    ee.verify_is_valid_for_subject_name(&name).map_err(|e| id(&e.to_string()))
+    ee.verify_is_valid_for_subject_name(&name)
+        .map_err(|e| id(&e.to_string()))
 }
 
 /// Writes `ca.pem` plus `HOST.pem` and `HOST.key` for every host into `dir`. Keys are written
 /// owner-readable only.
 pub fn generate(dir: &Path, hosts: &[String]) -> Result<Vec<PathBuf>, TlsError> {
-    use rcgen::{BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair, KeyUsagePurpose};
+    use rcgen::{
+        BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
+        KeyPair, KeyUsagePurpose,
+    };
     let g = |e: rcgen::Error| TlsError::Generate(e.to_string());
     std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
     let mut ca_params = CertificateParams::new(Vec::<String>::new()).map_err(g)?;
     ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca_params.distinguished_name.push(DnType::CommonName, "mca bridge CA");
-    ca_params.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
+    ca_params
+        .distinguished_name
+        .push(DnType::CommonName, "mca bridge CA");
+    ca_params.key_usages = vec![
+        KeyUsagePurpose::KeyCertSign,
+        KeyUsagePurpose::CrlSign,
+        KeyUsagePurpose::DigitalSignature,
+    ];
     let ca_key = KeyPair::generate().map_err(g)?;
     let ca_cert = ca_params.self_signed(&ca_key).map_err(g)?;
     let issuer = Issuer::new(ca_params, ca_key);
     let mut written = Vec::new();
-    let write = |name: String, text: String, secret: bool, written: &mut Vec<PathBuf>| -> Result<(), TlsError> {
+    let write = |name: String,
+                 text: String,
+                 secret: bool,
+                 written: &mut Vec<PathBuf>|
+     -> Result<(), TlsError> {
         let path = dir.join(name);
         std::fs::write(&path, text).map_err(|e| file_err(&path, e))?;
         if secret {
             use std::os::unix::fs::PermissionsExt;
-            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).map_err(|e| file_err(&path, e))?;
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
+                .map_err(|e| file_err(&path, e))?;
         }
         written.push(path);
         Ok(())
@@ -153,7 +188,10 @@ pub fn generate(dir: &Path, hosts: &[String]) -> Result<Vec<PathBuf>, TlsError> 
     for h in hosts {
         let mut p = CertificateParams::new(vec![h.clone()]).map_err(g)?;
         p.distinguished_name.push(DnType::CommonName, h.as_str());
-        p.extended_key_usages = vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
+        p.extended_key_usages = vec![
+            ExtendedKeyUsagePurpose::ServerAuth,
+            ExtendedKeyUsagePurpose::ClientAuth,
+        ];
         p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
         let key = KeyPair::generate().map_err(g)?;
         let cert = p.signed_by(&key, &issuer).map_err(g)?;
@@ -170,7 +208,11 @@ mod tests {
     use std::net::TcpListener;
 
     fn files(dir: &Path, host: &str) -> HostTls {
-        HostTls { ca: dir.join("ca.pem"), cert: dir.join(format!("{host}.pem")), key: dir.join(format!("{host}.key")) }
+        HostTls {
+            ca: dir.join("ca.pem"),
+            cert: dir.join(format!("{host}.pem")),
+            key: dir.join(format!("{host}.key")),
+        }
     }
 
     fn tmp(name: &str) -> PathBuf {
@@ -181,7 +223,12 @@ mod tests {
 
     /// Runs one handshake: server with `srv`, client with `cli` dialling `peer`; returns the
     /// server's view (identity check for `claimed`) and the client's.
-    fn handshake(srv: &TlsContext, cli: &TlsContext, peer: &str, claimed: &str) -> (Result<(), String>, Result<(), String>) {
+    fn handshake(
+        srv: &TlsContext,
+        cli: &TlsContext,
+        peer: &str,
+        claimed: &str,
+    ) -> (Result<(), String>, Result<(), String>) {
         let l = TcpListener::bind("127.0.0.1:0").unwrap();
         let addr = l.local_addr().unwrap();
         let srv = srv.clone();
@@ -208,7 +255,10 @@ mod tests {
     fn hosts_of_one_ca_authenticate_each_other() {
         let d = tmp("good");
         generate(&d, &["a".into(), "b".into()]).unwrap();
-        let (a, b) = (TlsContext::load(&files(&d, "a")).unwrap(), TlsContext::load(&files(&d, "b")).unwrap());
+        let (a, b) = (
+            TlsContext::load(&files(&d, "a")).unwrap(),
+            TlsContext::load(&files(&d, "b")).unwrap(),
+        );
         let (s, c) = handshake(&b, &a, "b", "a");
         assert_eq!(s, Ok(()));
         assert_eq!(c, Ok(()));
@@ -232,7 +282,10 @@ mod tests {
     fn a_host_cannot_claim_another_hosts_name() {
         let d = tmp("claim");
         generate(&d, &["a".into(), "b".into(), "c".into()]).unwrap();
-        let (b, c) = (TlsContext::load(&files(&d, "b")).unwrap(), TlsContext::load(&files(&d, "c")).unwrap());
+        let (b, c) = (
+            TlsContext::load(&files(&d, "b")).unwrap(),
+            TlsContext::load(&files(&d, "c")).unwrap(),
+        );
         let (s, _) = handshake(&b, &c, "b", "a");
         let e = s.unwrap_err();
         assert!(e.contains("does not name host 'a'"), "{e}");

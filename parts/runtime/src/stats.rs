@@ -81,6 +81,21 @@ impl ThreadStats {
         self.next = (self.next + 1) % WINDOW;
     }
 
+    /// Adds cycles counted elsewhere (an input-triggered thread's batch: no lateness).
+    pub fn merge_untimed(&mut self, other: &ThreadStats) {
+        if other.cycles == 0 {
+            return;
+        }
+        if self.cycles == 0 {
+            self.first_start_ns = other.first_start_ns;
+        }
+        self.last_start_ns = other.last_start_ns;
+        self.cycles += other.cycles;
+        self.last_exec_ns = other.last_exec_ns;
+        self.max_exec_ns = self.max_exec_ns.max(other.max_exec_ns);
+        self.sum_exec_ns += other.sum_exec_ns;
+    }
+
     /// Lateness percentile over the recent window, in ns.
     pub fn lateness_percentile(&self, q: f64) -> u64 {
         percentile(&self.lateness, q)

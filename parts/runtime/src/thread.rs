@@ -68,6 +68,10 @@ struct Bufs {
     sent: [u64; 4],
 }
 
+/// Subscriber polls of an input-triggered thread between two looks at the clock.
+const SPIN_BATCH: usize = 64;
+/// Commands, connection refresh and snapshots of an input-triggered thread run this often.
+const HOUSEKEEPING_NS: u64 = 1_000_000;
 /// A periodic thread behind by more periods than this skips them instead of catching up.
 pub const MAX_CATCH_UP: u64 = 10;
 /// Refresh iceoryx2 connections this often, so parts that start later are found.
@@ -84,7 +88,6 @@ pub struct ThreadRunner {
     pubs: Vec<EdgePublisher>,
     subs: Vec<EdgeSubscriber>,
     slot_cache: Vec<SlotData>,
-    stats: ThreadStats,
     shared: Arc<ThreadShared>,
     stop: Arc<AtomicBool>,
     failed: Arc<AtomicBool>,
@@ -95,6 +98,8 @@ pub struct ThreadRunner {
     skip: Vec<bool>,
     /// The blackboards of this thread's modules, when any module has blackboard ports.
     boards: Option<mca_blackboard::BlackboardSet>,
+    /// A parameter changed since the last snapshot.
+    params_changed: bool,
 }
 
 impl ThreadRunner {
@@ -122,13 +127,11 @@ impl ThreadRunner {
                 sent: [0; 4],
             })
             .collect();
-        let cycle_ns = plan.trigger.period().map_or(0, |d| d.as_nanos() as u64);
-        let stats = ThreadStats::new(&plan.part, &plan.name, cycle_ns);
         let slot_cache = vec![SlotData::default(); plan.slot_inputs.len()];
         let mut plan = plan;
         let boards = attach_blackboards(&mut plan, transport.prefix())?;
         Ok((
-            ThreadRunner { skip: vec![false; plan.modules.len()], boards, plan, bufs, pubs, subs, slot_cache, stats, shared, stop, failed, commands, t0_ns, count: 0 },
+            ThreadRunner { skip: vec![false; plan.modules.len()], boards, params_changed: true, plan, bufs, pubs, subs, slot_cache, shared, stop, failed, commands, t0_ns, count: 0 },
             node,
         ))
     }
@@ -157,8 +160,30 @@ impl ThreadRunner {
         for m in &mut self.plan.modules {
             let _ = catch_unwind(AssertUnwindSafe(|| m.module.shutdown()));
         }
-        self.publish_stats();
-        self.stats
+        self.publish_snapshot();
+        self.shared.stats.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// Adds the cycles counted by an input-triggered thread since the last flush.
+    fn flush_untimed(&self, pending: &mut ThreadStats) {
+        if pending.cycles == 0 {
+            return;
+        }
+        if let Ok(mut s) = self.shared.stats.lock() {
+            s.merge_untimed(pending);
+        }
+        *pending = ThreadStats::default();
+    }
+
+    /// Records one cycle straight into the shared statistics: an uncontended lock is cheaper
+    /// than copying the lateness window for the admin tool now and then (which showed in p99).
+    #[inline]
+    fn record(&self, start: u64, lateness: u64, exec: u64, overrun: bool, skipped: u64) {
+        if let Ok(mut s) = self.shared.stats.lock() {
+            s.record(start, lateness, exec);
+            s.overruns += u64::from(overrun);
+            s.skipped += skipped;
+        }
     }
 
     fn run_periodic(&mut self, period: Duration) {
@@ -172,18 +197,20 @@ impl ThreadRunner {
             self.poll_inputs();
             self.cycle(deadline, period);
             let end = mono_ns();
-            self.stats.record(start, start - deadline, end - start);
+            let lateness = start - deadline;
             deadline += period;
+            let (mut overrun, mut skipped) = (false, 0);
             if end > deadline {
-                self.stats.overruns += 1;
+                overrun = true;
                 // Behind by a few periods: run the missed cycles at once so the rate holds.
                 // Far behind (a stall): skip to the grid rather than burst, and count it.
                 let behind = (end - deadline) / period;
                 if behind > MAX_CATCH_UP {
-                    self.stats.skipped += behind;
+                    skipped = behind;
                     deadline += behind * period;
                 }
             }
+            self.record(start, lateness, end - start, overrun, skipped);
             self.housekeeping(end, &mut last_refresh, &mut last_stats);
         }
     }
@@ -191,30 +218,43 @@ impl ThreadRunner {
     fn run_triggered(&mut self) {
         let mut last_input = mono_ns();
         let mut last_cycle = 0;
+        let mut last_housekeeping = 0;
+        let mut pending = ThreadStats::default();
         let mut last_refresh = 0;
         let mut last_stats = 0;
         while !self.stop.load(Ordering::Relaxed) {
-            let got = self.poll_inputs();
-            if got || mono_ns() - last_cycle > IDLE_CYCLE_NS {
-                let start = mono_ns();
-                self.cycle(start, 0);
+            // A tight poll of the subscribers only: the latency of this path is the time to
+            // notice a sample, so nothing else runs between two looks.
+            let mut got = false;
+            for _ in 0..SPIN_BATCH {
+                if self.poll_subs() {
+                    got = true;
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+            let now = mono_ns();
+            if got || now - last_cycle > IDLE_CYCLE_NS {
+                self.read_slots();
+                self.cycle(now, 0);
                 let end = mono_ns();
-                self.stats.record(start, 0, end - start);
+                // No deadline, no lateness: keep counts here and hand them over in batches,
+                // so the reaction path takes no lock.
+                pending.record(now, 0, end - now);
                 last_cycle = end;
                 if got {
                     last_input = end;
                 }
-                self.housekeeping(end, &mut last_refresh, &mut last_stats);
-            } else {
-                let now = mono_ns();
-                if now - last_input > IDLE_SPIN_NS {
-                    std::thread::sleep(Duration::from_micros(200));
-                } else {
-                    std::hint::spin_loop();
-                }
+            } else if now - last_input > IDLE_SPIN_NS {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            if now - last_housekeeping > HOUSEKEEPING_NS {
+                last_housekeeping = now;
+                self.flush_untimed(&mut pending);
                 self.housekeeping(now, &mut last_refresh, &mut last_stats);
             }
         }
+        self.flush_untimed(&mut pending);
     }
 
     fn housekeeping(&mut self, now: u64, last_refresh: &mut u64, last_stats: &mut u64) {
@@ -233,14 +273,13 @@ impl ThreadRunner {
         }
         if now - *last_stats > SNAPSHOT_NS {
             *last_stats = now;
-            self.publish_stats();
+            self.publish_snapshot();
         }
     }
 
-    fn publish_stats(&self) {
-        if let Ok(mut s) = self.shared.stats.lock() {
-            s.clone_from(&self.stats);
-        }
+    /// Copies edge values (and parameters, when they changed) for the admin tool.
+    fn publish_snapshot(&mut self) {
+        let params = std::mem::take(&mut self.params_changed);
         if let Ok(mut snap) = self.shared.snapshot.lock() {
             snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
             for ((m, b), s) in self.plan.modules.iter().zip(&self.bufs).zip(snap.iter_mut()) {
@@ -251,7 +290,9 @@ impl ThreadRunner {
                     s.values[k].clone_from(&b.edge[k]);
                     s.stale[k].clone_from(&b.stale[k]);
                 }
-                s.params.clone_from(&m.params);
+                if params || s.params.specs().is_empty() {
+                    s.params.clone_from(&m.params);
+                }
             }
         }
     }
@@ -274,6 +315,7 @@ impl ThreadRunner {
                             }
                         },
                     };
+                    self.params_changed |= result.is_ok();
                     let _ = reply.send(result);
                 }
                 ThreadCommand::Request { module, text, reply } => {
@@ -293,6 +335,14 @@ impl ThreadRunner {
 
     /// Receives remote samples and reads cross-thread slots. True when a remote sample arrived.
     fn poll_inputs(&mut self) -> bool {
+        let got = self.poll_subs();
+        self.read_slots();
+        got
+    }
+
+    /// Receives remote samples; true when one arrived.
+    #[inline]
+    fn poll_subs(&mut self) -> bool {
         let mut got = false;
         for s in &mut self.subs {
             match s.poll() {
@@ -300,6 +350,10 @@ impl ThreadRunner {
                 Err(e) => tracing::warn!("{e}"),
             }
         }
+        got
+    }
+
+    fn read_slots(&mut self) {
         for (i, slot) in self.plan.slot_inputs.iter().enumerate() {
             if let Ok(d) = slot.inner.lock() {
                 let cache = &mut self.slot_cache[i];
@@ -307,7 +361,6 @@ impl ThreadRunner {
                 cache.stamp_ns = d.stamp_ns;
             }
         }
-        got
     }
 
     /// One cycle: sense pass, control pass, publish. `due_ns` is the deadline (monotonic).
@@ -318,11 +371,15 @@ impl ThreadRunner {
             period: Duration::from_nanos(period_ns),
         };
         self.count += 1;
-        let now = mono_ns();
+        // The cycle starts at its deadline (periodic) or at the arrival it reacts to (input):
+        // inputs are judged stale against that instant.
+        let now = due_ns;
         self.skip.fill(false);
         for oi in 0..self.plan.sense_order.len() {
             let li = self.plan.sense_order[oi];
-            self.gather(li, EdgeKind::SensorIn, now);
+            // sense() reads the control input too: bring both up to date.
+            self.gather(li, EdgeKind::SensorIn, now, false);
+            self.gather(li, EdgeKind::ControlIn, now, false);
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
             let [ci, _co, si, so] = &mut b.edge;
@@ -345,7 +402,8 @@ impl ThreadRunner {
             if self.skip[li] {
                 continue;
             }
-            self.gather(li, EdgeKind::ControlIn, now);
+            // Commands of upper modules of this thread were produced in this control pass.
+            self.gather(li, EdgeKind::ControlIn, now, true);
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
             let [ci, co, si, so] = &mut b.edge;
@@ -363,6 +421,9 @@ impl ThreadRunner {
             }
         }
         self.publish(due_ns);
+        for sub in &mut self.subs {
+            sub.release();
+        }
     }
 
     /// Applies the supervisor policy; true when the module's outputs count as fresh.
@@ -379,9 +440,14 @@ impl ThreadRunner {
                 ModuleError::Fatal(format!("panicked: {msg}"))
             }
         };
-        self.stats.module_errors += 1;
+        let n = match self.shared.stats.lock() {
+            Ok(mut s) => {
+                s.module_errors += 1;
+                s.module_errors
+            }
+            Err(_) => 1,
+        };
         let m = &self.plan.modules[li];
-        let n = self.stats.module_errors;
         if n == 1 || n.is_power_of_two() {
             tracing::error!(module = %m.name, "{pass} failed ({} so far, policy {}): {err}", n, m.on_error.as_str());
         }
@@ -399,12 +465,12 @@ impl ThreadRunner {
 
     /// Copies a module's input runs of one kind from their sources and marks staleness.
     #[inline]
-    fn gather(&mut self, li: usize, kind: EdgeKind, now: u64) {
+    fn gather(&mut self, li: usize, kind: EdgeKind, now: u64, local_only: bool) {
         let k = kind.index();
         let mut dst = std::mem::take(&mut self.bufs[li].edge[k]);
         let mut stale = std::mem::take(&mut self.bufs[li].stale[k]);
         let runs: &[InputRun] = &self.plan.modules[li].runs;
-        for r in runs.iter().filter(|r| r.kind == kind) {
+        for r in runs.iter().filter(|r| r.kind == kind && (!local_only || matches!(r.source, Source::Local { .. }))) {
             let (src, stamp): (Option<&[f64]>, u64) = match r.source {
                 Source::Local { module, kind } => {
                     let b = &self.bufs[module];

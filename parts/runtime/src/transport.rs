@@ -192,8 +192,6 @@ impl EdgeNode {
             .subscriber_max_buffer_size(1)
             .history_size(1)
             .subscriber_max_borrowed_samples(2)
-            .max_publishers(2)
-            .max_subscribers(32)
             .open_or_create()
             .map_err(|e| setup("service", name, e))
     }
@@ -228,6 +226,7 @@ impl EdgeNode {
             subscriber,
             name: name.to_string(),
             latest: None,
+            previous: None,
         })
     }
 }
@@ -277,6 +276,10 @@ pub struct EdgeSubscriber {
     subscriber: Subscriber<ipc::Service, [f64], EdgeHeader>,
     name: String,
     latest: Option<Sample<ipc::Service, [f64], EdgeHeader>>,
+    /// The sample `latest` replaced, handed back to the producer by [`EdgeSubscriber::release`]
+    /// after the cycle: returning it costs time that should not sit between a sample's
+    /// arrival and the cycle that reacts to it.
+    previous: Option<Sample<ipc::Service, [f64], EdgeHeader>>,
 }
 
 impl EdgeSubscriber {
@@ -287,9 +290,10 @@ impl EdgeSubscriber {
         loop {
             match self.subscriber.receive() {
                 Ok(Some(s)) => {
-                    // Release the older sample before keeping the new one.
-                    self.latest = None;
-                    self.latest = Some(s);
+                    if self.previous.is_some() {
+                        self.previous = None;
+                    }
+                    self.previous = self.latest.replace(s);
                     got = true;
                 }
                 Ok(None) => return Ok(got),
@@ -301,6 +305,12 @@ impl EdgeSubscriber {
                 }
             }
         }
+    }
+
+    /// Returns the replaced sample to its producer (call after the cycle).
+    #[inline]
+    pub fn release(&mut self) {
+        self.previous = None;
     }
 
     /// The newest values, if any sample arrived yet.

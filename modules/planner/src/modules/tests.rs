@@ -367,3 +367,24 @@ fn the_supervisor_echoes_the_proactive_seq_and_ignores_late_signals() {
         "the finished suggestion was not started again"
     );
 }
+
+#[test]
+fn pe_tasks_cover_every_proactive_action_in_table_order() {
+    let tables = include_str!("../../../../config/proactive-tables.toml");
+    let line = tables
+        .lines()
+        .find(|l| l.starts_with("actions"))
+        .expect("actions line");
+    let actions: Vec<&str> = line.split('"').skip(1).step_by(2).collect();
+    let db = crate::taskdb::TaskDb::builtin().expect("builtin");
+    let tasks = super::pe_tasks(super::task_planner::DEFAULT_PE_TASKS, &db).expect("tasks exist");
+    assert_eq!(tasks.len(), actions.len());
+    for (a, t) in actions.iter().zip(tasks) {
+        // The task names are the action names, shortened where Table 5.6 is verbose.
+        assert!(
+            a.starts_with(db.name(t)),
+            "action {a} mapped to task {}",
+            db.name(t)
+        );
+    }
+}

@@ -53,8 +53,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     init_logging();
-    let Some(config) = args.config else { anyhow::bail!("give a CONFIG (or `mca bridge certs`)") };
-    let Some(host) = args.host else { anyhow::bail!("give --host NAME: the host this bridge runs for") };
+    let Some(config) = args.config else {
+        anyhow::bail!("give a CONFIG (or `mca bridge certs`)")
+    };
+    let Some(host) = args.host else {
+        anyhow::bail!("give --host NAME: the host this bridge runs for")
+    };
     let sys = ConfigSpec::parse(Some(&config)).load()?;
     let plan = mca_bridge::plan(&sys, &host)?;
     let prefix = args.prefix.unwrap_or_else(default_prefix);
@@ -65,11 +69,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let span = tracing::info_span!("bridge", host = %host);
     let _g = span.enter();
     for (peer, dir) in &plan.outgoing {
-        let edges: Vec<String> = dir.edges.iter().map(|e| format!("{}.{}", e.module, e.kind)).collect();
+        let edges: Vec<String> = dir
+            .edges
+            .iter()
+            .map(|e| format!("{}.{}", e.module, e.kind))
+            .collect();
         tracing::info!("to {} at {}: {}", peer.name, peer.address, edges.join(", "));
     }
     for (peer, dir) in &plan.incoming {
-        let edges: Vec<String> = dir.edges.iter().map(|e| format!("{}.{}", e.module, e.kind)).collect();
+        let edges: Vec<String> = dir
+            .edges
+            .iter()
+            .map(|e| format!("{}.{}", e.module, e.kind))
+            .collect();
         tracing::info!("from {}: {}", peer.name, edges.join(", "));
     }
     if plan.outgoing.is_empty() && plan.incoming.is_empty() {
@@ -82,10 +94,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             stop.store(true, Ordering::SeqCst);
         });
     }
-    let tls = if plan.host.tls.is_some() { "mutual TLS" } else { "plain TCP (loopback)" };
+    let tls = if plan.host.tls.is_some() {
+        "mutual TLS"
+    } else {
+        "plain TCP (loopback)"
+    };
     let listen = plan.host.listen.clone();
     let report = mca_bridge::run(&plan, &prefix, stop, || {
-        tracing::info!(pid = std::process::id(), "bridge of host '{host}' running, listening on {listen}, {tls}, prefix '{prefix}'");
+        tracing::info!(
+            pid = std::process::id(),
+            "bridge of host '{host}' running, listening on {listen}, {tls}, prefix '{prefix}'"
+        );
     })?;
     for (peer, connects, samples, bytes) in &report.sent {
         tracing::info!("to {peer}: {connects} connect(s), {samples} sample(s), {bytes} bytes");

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use mca_blackboard::BlackboardSet;
-use mca_blackboard::bench::{self, Impl};
+use mca_blackboard::bench::{self, Pair};
 use mca_runtime::stats::percentile;
 
 use super::{emit, unique_prefix};
@@ -19,10 +19,10 @@ pub struct Args {
     /// Print one JSON object per case.
     #[arg(long)]
     json: bool,
-    /// Versions written per run (0: 20000 for 64 B, 10000 for 64 KiB, 1000 for 4 MiB).
+    /// Versions written per run and side (0: 10000 for 64 B, 5000 for 64 KiB, 1000 for 4 MiB).
     #[arg(long, default_value_t = 0)]
     writes: u64,
-    /// Runs per side, alternating baseline and ours.
+    /// Runs (reader processes) per size; each interleaves baseline and ours version by version.
     #[arg(long, default_value_t = 2)]
     runs: usize,
 }
@@ -32,8 +32,6 @@ pub struct PeerArgs {
     #[arg(long)]
     prefix: String,
     #[arg(long)]
-    raw: bool,
-    #[arg(long)]
     size: usize,
     #[arg(long)]
     last: u64,
@@ -41,14 +39,17 @@ pub struct PeerArgs {
     out: PathBuf,
 }
 
-/// The reader process: reads until the last version, then writes its latencies to `out`.
+/// The reader process: reads until the last version, then writes its latencies to `out`
+/// (one line per read: `raw NS` or `ours NS`).
 pub fn peer(a: PeerArgs) -> anyhow::Result<ExitCode> {
-    let which = if a.raw { Impl::Raw } else { Impl::Ours };
     let ready = ready_path(&a.out);
-    let lat = bench::reader(&a.prefix, which, a.size, a.last, Duration::from_secs(120), || {
+    let lat = bench::reader(&a.prefix, a.size, a.last, Duration::from_secs(120), || {
         let _ = std::fs::write(&ready, b"");
     })?;
-    let text: String = lat.iter().map(|n| format!("{n}\n")).collect();
+    let mut text = String::new();
+    for (side, v) in [("raw", &lat.raw), ("ours", &lat.ours)] {
+        text.extend(v.iter().map(|n| format!("{side} {n}\n")));
+    }
     std::fs::write(&a.out, text).with_context(|| format!("writing {}", a.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -66,38 +67,68 @@ impl Drop for Peer {
     }
 }
 
-/// Latencies in ns of one run: (writes, reads), warm-up dropped.
-fn run_once(which: Impl, size: usize, writes: u64, prefix: &str, dir: &Path) -> anyhow::Result<(Vec<u64>, Vec<u64>)> {
-    let out = dir.join(format!("{which:?}-{size}.txt"));
+/// Latencies in ns of one run, (writes, reads), warm-up dropped.
+fn run_once(size: usize, writes: u64, prefix: &str, dir: &Path) -> anyhow::Result<(Pair, Pair)> {
+    let out = dir.join(format!("reads-{size}.txt"));
     let _ = std::fs::remove_file(&out);
     let _ = std::fs::remove_file(ready_path(&out));
     let exe = std::env::current_exe()?;
-    let mut args = vec!["bench".to_string(), "blackboard-peer".into(), "--prefix".into(), prefix.into()];
-    args.extend(["--size".into(), size.to_string(), "--last".into(), writes.to_string(), "--out".into(), out.display().to_string()]);
-    if which == Impl::Raw {
-        args.push("--raw".into());
-    }
-    let mut peer = Peer(Command::new(exe).args(&args).stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("starting the reader process")?);
-    // Long enough for the reader to take each version before the next, short against a write.
-    let pause = Duration::from_micros(if size > 1 << 20 { 200 } else { 30 });
+    let args = [
+        "bench".to_string(),
+        "blackboard-peer".into(),
+        "--prefix".into(),
+        prefix.into(),
+        "--size".into(),
+        size.to_string(),
+        "--last".into(),
+        writes.to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    let mut peer = Peer(
+        Command::new(exe)
+            .args(&args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .context("starting the reader process")?,
+    );
+    // After the reader's acknowledgement of a version the writer waits this long, so the
+    // reader is back to polling when the next version comes.
+    let pause = Duration::from_micros(10);
     let ready = ready_path(&out);
-    let w = bench::writer(prefix, which, size, writes, pause, || ready.exists())?;
+    let w = bench::writer(prefix, size, writes, pause, || ready.exists())?;
     let started = Instant::now();
     loop {
         if let Some(status) = peer.0.try_wait()? {
             anyhow::ensure!(status.success(), "the reader process failed ({status})");
             break;
         }
-        anyhow::ensure!(started.elapsed() < Duration::from_secs(120), "the reader process did not finish");
+        anyhow::ensure!(
+            started.elapsed() < Duration::from_secs(120),
+            "the reader process did not finish"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
-    let text = std::fs::read_to_string(&out).with_context(|| format!("reading {}", out.display()))?;
-    let mut r = Vec::new();
+    let text =
+        std::fs::read_to_string(&out).with_context(|| format!("reading {}", out.display()))?;
+    let mut r = Pair::default();
     for (i, line) in text.lines().enumerate() {
-        r.push(line.parse::<u64>().with_context(|| format!("{}:{}: not a latency: {line:?}", out.display(), i + 1))?);
+        let bad = || format!("{}:{}: not a latency line: {line:?}", out.display(), i + 1);
+        let (side, ns) = line.split_once(' ').with_context(bad)?;
+        let ns: u64 = ns.parse().with_context(bad)?;
+        match side {
+            "raw" => r.raw.push(ns),
+            "ours" => r.ours.push(ns),
+            _ => anyhow::bail!(bad()),
+        }
     }
     let drop_warmup = |mut v: Vec<u64>| v.split_off(v.len() / 20);
-    Ok((drop_warmup(w), drop_warmup(r)))
+    let trim = |p: Pair| Pair {
+        raw: drop_warmup(p.raw),
+        ours: drop_warmup(p.ours),
+    };
+    Ok((trim(w), trim(r)))
 }
 
 #[derive(Default)]
@@ -125,19 +156,18 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             a.writes
         } else {
             match size {
-                64 => 20_000,
-                s if s <= 64 << 10 => 10_000,
+                64 => 10_000,
+                s if s <= 64 << 10 => 5_000,
                 _ => 1_000,
             }
         };
         let (mut raw, mut ours) = (Side::default(), Side::default());
-        // Alternate so drift in machine load hits both alike.
         for _ in 0..a.runs.max(1) {
-            for (which, side) in [(Impl::Raw, &mut raw), (Impl::Ours, &mut ours)] {
-                let (w, r) = run_once(which, size, writes, &prefix, &dir)?;
-                side.write.extend(w);
-                side.read.extend(r);
-            }
+            let (w, r) = run_once(size, writes, &prefix, &dir)?;
+            raw.write.extend(w.raw);
+            ours.write.extend(w.ours);
+            raw.read.extend(r.raw);
+            ours.read.extend(r.ours);
         }
         results.push((size, raw, ours));
     }
@@ -145,10 +175,15 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     BlackboardSet::remove_idle_leftovers(&prefix);
 
     let p = |v: &[u64], q| percentile(v, q) as f64;
-    let small_read = results.first().map(|(_, raw, ours)| (p(&ours.read, 0.5), p(&raw.read, 0.5)));
+    let small_read = results
+        .first()
+        .map(|(_, raw, ours)| (p(&ours.read, 0.5), p(&raw.read, 0.5)));
     let mut all_met = true;
     for (size, raw, ours) in &results {
-        for (op, mine, base) in [("write", &ours.write, &raw.write), ("read", &ours.read, &raw.read)] {
+        for (op, mine, base) in [
+            ("write", &ours.write, &raw.write),
+            ("read", &ours.read, &raw.read),
+        ] {
             let (p50, p99, b50, b99) = (p(mine, 0.5), p(mine, 0.99), p(base, 0.5), p(base, 0.99));
             let mut obj = serde_json::json!({
                 "case": format!("{op}-{}", label(*size)),
@@ -175,5 +210,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             emit(a.json, &obj);
         }
     }
-    Ok(if all_met { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if all_met {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
 }

@@ -5,6 +5,7 @@
 use std::process::ExitCode;
 
 mod blackboard;
+mod bridge;
 mod cycle;
 mod edge;
 
@@ -25,6 +26,14 @@ enum Which {
     /// The reader process of `bench blackboard` (started by it).
     #[command(hide = true)]
     BlackboardPeer(blackboard::PeerArgs),
+    /// Ping-pong through two bridges on two simulated hosts vs raw TCP (64 B and 64 KiB).
+    Bridge(bridge::Args),
+    /// The raw TCP echo peer of `bench bridge` (started by it).
+    #[command(hide = true)]
+    TcpEcho(bridge::EchoArgs),
+    /// The iceoryx2 echo end of `bench bridge` (started by it).
+    #[command(hide = true)]
+    EdgeEcho(bridge::EdgeEchoArgs),
     /// The raw iceoryx2 echo peer process of `bench edge` (started by it).
     #[command(hide = true)]
     RawEcho(edge::PeerArgs),
@@ -35,6 +44,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::Edge(a) => edge::run(a),
         Which::Cycle(a) => cycle::run(a),
         Which::RawEcho(a) => edge::raw_echo(a),
+        Which::Bridge(a) => bridge::run(a),
+        Which::TcpEcho(a) => bridge::tcp_echo(a),
+        Which::EdgeEcho(a) => bridge::edge_echo(a),
         Which::Blackboard(a) => blackboard::run(a),
         Which::BlackboardPeer(a) => blackboard::peer(a),
     }
