@@ -103,3 +103,98 @@ fn a_lone_grasp_symbol_acts_when_its_time_runs_out() {
     assert!(out.contains("state 11: no further input in time"), "{out}");
     assert!(out.contains("command grasp (5) type=hook"), "{out}");
 }
+
+/// `mca admin set MODULE.file PATH` re-reads the DFA of a running `language.dfa` module: a
+/// broken file is refused with its `FILE:LINE:` error and the old DFA stays active, a valid one
+/// is taken (the module restarts at the new file's START, which we make observable as 2).
+#[test]
+fn admin_set_file_reloads_the_dfa_and_refuses_a_broken_one() {
+    use crate::util::{Launch, prefix, tempdir};
+    use std::time::{Duration, Instant};
+
+    let dir = tempdir("language-reload");
+    let config = dir.join("lang.toml");
+    let head = "DFA-File 1.0\nS:\n3\nSIGMA:\nhome\nSTART:\n2\nEND:\n1\nDELTA:\n";
+    let broken = dir.join("broken.dfa");
+    let valid = dir.join("valid.dfa");
+    let written = std::fs::write(&broken, format!("{head}2,fly=1\n"))
+        .and_then(|()| std::fs::write(&valid, format!("{head}2,home=1\nCOMMAND:\n1=home\n")))
+        .and_then(|()| {
+            std::fs::write(
+                &config,
+                "[system]\nname = \"lang\"\n[parts.mmi.threads.main]\ncycle = \"10ms\"\n\
+                 [modules.lang]\ntype = \"language.dfa\"\npart = \"mmi\"\n",
+            )
+        });
+    assert!(written.is_ok(), "{written:?}");
+    let p = prefix("language-reload");
+    let run = Launch::start(&config.display().to_string(), &p, &["--duration", "40"]);
+    let admin = |args: &[&str]| match mca()
+        .arg("admin")
+        .args(args)
+        .args(["--prefix", &p])
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => panic!("cannot start mca admin: {e}"),
+    };
+    let value = |path: &str| -> serde_json::Value {
+        let o = admin(&["show", path, "--json"]);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout)
+            // A parameter shows as {"value"}, an edge element as {"element": {"value"}}.
+            .map(|v| {
+                if v["element"].is_null() {
+                    v["value"].clone()
+                } else {
+                    v["element"]["value"].clone()
+                }
+            })
+            .unwrap_or(serde_json::Value::Null)
+    };
+    let until = Instant::now() + Duration::from_secs(30);
+    while value("lang.file").is_null() {
+        assert!(
+            Instant::now() < until,
+            "system did not come up:\n{}",
+            run.text()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    assert_eq!(value("lang.file"), "", "built-in DFA first");
+
+    let o = admin(&["set", "lang.file", &broken.display().to_string()]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "a broken DFA must be refused: {err}");
+    assert!(
+        err.contains(&format!(
+            "{}:11: symbol 'fly' is not in SIGMA",
+            broken.display()
+        )),
+        "{err}"
+    );
+    assert!(
+        err.contains("keeping the DFA from the built-in file"),
+        "{err}"
+    );
+    assert_eq!(value("lang.file"), "", "the parameter keeps its old value");
+    assert_eq!(
+        value("lang.control_out.state"),
+        0.0,
+        "the built-in DFA's START is still active"
+    );
+
+    let o = admin(&["set", "lang.file", &valid.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(value("lang.file"), valid.display().to_string().as_str());
+    let until = Instant::now() + Duration::from_secs(10);
+    while value("lang.control_out.state") != 2.0 {
+        assert!(
+            Instant::now() < until,
+            "the new DFA's START 2 never showed: {}",
+            String::from_utf8_lossy(&admin(&["show", "lang"]).stdout)
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    drop(run);
+    let _ = std::fs::remove_dir_all(&dir);
+}

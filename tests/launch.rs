@@ -9,7 +9,14 @@ use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
 fn cycles_of(out: &str, part: &str) -> u64 {
     out.lines()
         .filter(|l| l.starts_with(&format!("[{part}]")) && l.contains("thread main:"))
-        .filter_map(|l| l.split("thread main: ").nth(1)?.split(' ').next()?.parse().ok())
+        .filter_map(|l| {
+            l.split("thread main: ")
+                .nth(1)?
+                .split(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
         .next_back()
         .unwrap_or(0)
 }
@@ -24,25 +31,58 @@ fn demo_with(tmp: &std::path::Path, edit: impl Fn(String) -> String) -> String {
 #[test]
 fn three_parts_run_at_their_own_rates_and_exchange_values() {
     let p = prefix("rates");
-    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &["--duration", "4"]);
+    let run = Launch::start(
+        &root().join("config/demo.toml").display().to_string(),
+        &p,
+        &["--duration", "4"],
+    );
     let (code, out) = run.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{out}");
     // 4 s at 1 kHz, 100 Hz and 10 Hz; generous bounds for a loaded 2-core machine (parts stop
     // one after the other, upper first, so the plant runs a little longer than 4 s).
-    let (plant, ctrl, sup) = (cycles_of(&out, "plant"), cycles_of(&out, "controller"), cycles_of(&out, "supervisor"));
-    assert!((2000..=5000).contains(&plant), "plant ran {plant} cycles\n{out}");
-    assert!((200..=500).contains(&ctrl), "controller ran {ctrl} cycles\n{out}");
-    assert!((20..=50).contains(&sup), "supervisor ran {sup} cycles\n{out}");
+    let (plant, ctrl, sup) = (
+        cycles_of(&out, "plant"),
+        cycles_of(&out, "controller"),
+        cycles_of(&out, "supervisor"),
+    );
+    assert!(
+        (2000..=5000).contains(&plant),
+        "plant ran {plant} cycles\n{out}"
+    );
+    assert!(
+        (200..=500).contains(&ctrl),
+        "controller ran {ctrl} cycles\n{out}"
+    );
+    assert!(
+        (20..=50).contains(&sup),
+        "supervisor ran {sup} cycles\n{out}"
+    );
     // The supervisor saw the plant's position (crossing two part boundaries) and it followed.
-    let reports: Vec<&str> = out.lines().filter(|l| l.starts_with("[supervisor]") && l.contains("position=")).collect();
+    let reports: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("[supervisor]") && l.contains("position="))
+        .collect();
     assert!(reports.len() >= 2, "{out}");
-    assert!(!out.contains("stale"), "no input should be stale in a healthy run:\n{out}");
+    assert!(
+        !out.contains("stale"),
+        "no input should be stale in a healthy run:\n{out}"
+    );
     let last_error: f64 = reports
         .iter()
-        .filter_map(|l| l.split("error=").nth(1)?.trim_end_matches(" m").trim().parse().ok())
+        .filter_map(|l| {
+            l.split("error=")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
         .map(f64::abs)
         .fold(f64::INFINITY, f64::min);
-    assert!(last_error < 0.1, "the plant never got near its setpoint:\n{out}");
+    assert!(
+        last_error < 0.1,
+        "the plant never got near its setpoint:\n{out}"
+    );
     assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
 }
 
@@ -50,13 +90,24 @@ fn three_parts_run_at_their_own_rates_and_exchange_values() {
 fn killed_part_makes_consumer_inputs_stale_while_others_run() {
     let p = prefix("stale");
     let tmp = tempdir("stale");
-    let cfg = demo_with(&tmp, |t| t.replace("restart = \"on-failure\"", "restart = \"never\""));
+    let cfg = demo_with(&tmp, |t| {
+        t.replace("restart = \"on-failure\"", "restart = \"never\"")
+    });
     let run = Launch::start(&cfg, &p, &["--duration", "5"]);
     let plant = run.pid_of("plant");
-    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    assert!(
+        run.wait_for("t=  1s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
     kill(plant, libc::SIGKILL);
     let stale = run.wait_for("position input is stale", Duration::from_secs(10));
-    assert!(stale.is_some(), "supervisor did not report stale input:\n{}", run.text());
+    assert!(
+        stale.is_some(),
+        "supervisor did not report stale input:\n{}",
+        run.text()
+    );
     let (code, out) = run.finish(Duration::from_secs(60));
     // A part failed: the launcher says so in its exit status.
     assert_eq!(code, Some(1), "{out}");
@@ -71,31 +122,74 @@ fn killed_part_makes_consumer_inputs_stale_while_others_run() {
 #[test]
 fn on_failure_restarts_a_killed_part_and_values_resume() {
     let p = prefix("restart");
-    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &["--duration", "6"]);
+    let run = Launch::start(
+        &root().join("config/demo.toml").display().to_string(),
+        &p,
+        &["--duration", "6"],
+    );
     let plant = run.pid_of("plant");
-    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    assert!(
+        run.wait_for("t=  1s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
     kill(plant, libc::SIGKILL);
-    assert!(run.wait_for("restarting plant", Duration::from_secs(10)).is_some(), "{}", run.text());
+    assert!(
+        run.wait_for("restarting plant", Duration::from_secs(10))
+            .is_some(),
+        "{}",
+        run.text()
+    );
     let (code, out) = run.finish(Duration::from_secs(60));
-    assert_eq!(code, Some(1), "a part failed, so the run reports failure:\n{out}");
-    let starts = out.lines().filter(|l| l.contains("started part plant")).count();
+    assert_eq!(
+        code,
+        Some(1),
+        "a part failed, so the run reports failure:\n{out}"
+    );
+    let starts = out
+        .lines()
+        .filter(|l| l.contains("started part plant"))
+        .count();
     assert_eq!(starts, 2, "{out}");
     // After the restart the supervisor sees fresh positions again.
     let restart_at = out.find("restarting plant").unwrap_or(0);
-    assert!(out[restart_at..].lines().any(|l| l.starts_with("[supervisor]") && l.contains("position=")), "{out}");
+    assert!(
+        out[restart_at..]
+            .lines()
+            .any(|l| l.starts_with("[supervisor]") && l.contains("position=")),
+        "{out}"
+    );
     assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
 }
 
 #[test]
 fn sigterm_stops_parts_in_order() {
     let p = prefix("sigterm");
-    let run = Launch::start(&root().join("config/demo.toml").display().to_string(), &p, &[]);
-    assert!(run.wait_for("started part supervisor", Duration::from_secs(30)).is_some(), "{}", run.text());
-    assert!(run.wait_for("t=  1s setpoint", Duration::from_secs(30)).is_some(), "{}", run.text());
+    let run = Launch::start(
+        &root().join("config/demo.toml").display().to_string(),
+        &p,
+        &[],
+    );
+    assert!(
+        run.wait_for("started part supervisor", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
+    assert!(
+        run.wait_for("t=  1s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
     kill(run.child.id() as i32, libc::SIGTERM);
     let (code, out) = run.finish(Duration::from_secs(30));
     assert_eq!(code, Some(0), "{out}");
-    let pos = |s: &str| out.find(s).unwrap_or_else(|| panic!("missing '{s}' in\n{out}"));
+    let pos = |s: &str| {
+        out.find(s)
+            .unwrap_or_else(|| panic!("missing '{s}' in\n{out}"))
+    };
     assert!(pos("part supervisor stopped") < pos("part controller stopped"));
     assert!(pos("part controller stopped") < pos("part plant stopped"));
     assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
@@ -110,7 +204,11 @@ fn launch_without_config_runs_the_embedded_default_from_any_directory() {
         .output()
         .expect("runs");
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(text.contains("system 'demo'"), "{text}");
     assert!(text.contains("started part plant"), "{text}");
 }
@@ -119,10 +217,30 @@ fn launch_without_config_runs_the_embedded_default_from_any_directory() {
 fn bad_configs_name_file_and_line() {
     let tmp = tempdir("bad");
     let cases = [
-        ("unknown-type.toml", "[system]\nname = \"x\"\n[parts.a.threads.t]\ncycle = \"1ms\"\n[modules.m]\ntype = \"demo.plnt\"\npart = \"a\"\n", ":6:", "unknown module type 'demo.plnt' (did you mean demo.plant?)"),
-        ("no-cycle.toml", "[system]\nname = \"x\"\n[parts.a.threads.t]\npriority = 3\n", ":3:", "has no cycle time"),
-        ("unknown-field.toml", "[system]\nname = \"x\"\ncolour = 1\n", ":3:", "unknown field `colour`"),
-        ("missing-include.toml", "include = [\"nope.toml\"]\n", ":1:", "cannot read file"),
+        (
+            "unknown-type.toml",
+            "[system]\nname = \"x\"\n[parts.a.threads.t]\ncycle = \"1ms\"\n[modules.m]\ntype = \"demo.plnt\"\npart = \"a\"\n",
+            ":6:",
+            "unknown module type 'demo.plnt' (did you mean demo.plant?)",
+        ),
+        (
+            "no-cycle.toml",
+            "[system]\nname = \"x\"\n[parts.a.threads.t]\npriority = 3\n",
+            ":3:",
+            "has no cycle time",
+        ),
+        (
+            "unknown-field.toml",
+            "[system]\nname = \"x\"\ncolour = 1\n",
+            ":3:",
+            "unknown field `colour`",
+        ),
+        (
+            "missing-include.toml",
+            "include = [\"nope.toml\"]\n",
+            ":1:",
+            "cannot read file",
+        ),
     ];
     for (file, text, line, msg) in cases {
         let path = tmp.join(file);
@@ -140,7 +258,12 @@ fn bad_configs_name_file_and_line() {
 fn graph_formats_show_every_module_and_edge() {
     let cfg = root().join("config/demo.toml");
     for format in ["text", "dot", "json", "mermaid"] {
-        let out = mca().arg("graph").arg(&cfg).args(["--format", format]).output().expect("runs");
+        let out = mca()
+            .arg("graph")
+            .arg(&cfg)
+            .args(["--format", format])
+            .output()
+            .expect("runs");
         assert!(out.status.success());
         let s = String::from_utf8_lossy(&out.stdout);
         for m in ["slide", "pid", "setpoints"] {
@@ -148,18 +271,37 @@ fn graph_formats_show_every_module_and_edge() {
         }
         match format {
             "dot" => {
-                assert!(s.contains("subgraph cluster_part_plant") && s.contains("cluster_group_controller_axis"), "{s}");
+                assert!(
+                    s.contains("subgraph cluster_part_plant")
+                        && s.contains("cluster_group_controller_axis"),
+                    "{s}"
+                );
                 // Four data edges, and the trace blackboard with its writer and reader.
                 assert_eq!(s.matches(", color=").count(), 4, "{s}");
-                assert!(s.contains("bb_trace [shape=cylinder") && s.contains("slide -> bb_trace") && s.contains("bb_trace -> setpoints"), "{s}");
+                assert!(
+                    s.contains("bb_trace [shape=cylinder")
+                        && s.contains("slide -> bb_trace")
+                        && s.contains("bb_trace -> setpoints"),
+                    "{s}"
+                );
             }
-            "mermaid" => assert!(s.contains("subgraph part_plant") && s.matches("==>").count() == 4 && s.contains("bb_trace"), "{s}"),
+            "mermaid" => assert!(
+                s.contains("subgraph part_plant")
+                    && s.matches("==>").count() == 4
+                    && s.contains("bb_trace"),
+                "{s}"
+            ),
             "json" => {
                 let v: serde_json::Value = serde_json::from_str(&s).expect("json");
                 assert_eq!(v["edges"].as_array().map(Vec::len), Some(4));
                 assert_eq!(v["modules"][1]["path"], "axis/pid");
             }
-            _ => assert!(s.contains("slide.sensor_out -> pid.sensor_in [position, velocity] (between parts)"), "{s}"),
+            _ => assert!(
+                s.contains(
+                    "slide.sensor_out -> pid.sensor_in [position, velocity] (between parts)"
+                ),
+                "{s}"
+            ),
         }
     }
 }

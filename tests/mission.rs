@@ -108,3 +108,52 @@ fn robot_demo_config_checks() {
         "{text}"
     );
 }
+
+/// `mca say` reaches the dialog manager of the running robot demo; "stop" is answered at once
+/// and halts the running task, which the planning part reports.
+#[test]
+fn say_stop_to_the_running_robot_demo() {
+    let p = crate::util::prefix("say");
+    let run = crate::util::Launch::start(
+        &crate::util::root()
+            .join("config/robot-demo.toml")
+            .display()
+            .to_string(),
+        &p,
+        &["--duration", "30"],
+    );
+    // Wait until the mission is under way.
+    let started = run.wait_for(
+        "task move_tcp started (instance",
+        std::time::Duration::from_secs(40),
+    );
+    assert!(started.is_some(), "mission did not start:\n{}", run.text());
+    let out = mca()
+        .args(["say", "stop", "--prefix", &p])
+        .output()
+        .expect("mca say runs");
+    let answer = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{answer}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(answer.contains("Stopping"), "{answer}");
+    let halted = run.wait_for("aborted (instance", std::time::Duration::from_secs(10));
+    assert!(
+        halted.is_some(),
+        "stop did not abort the running task:\n{}",
+        run.text()
+    );
+    // An unknown module is refused with the reason.
+    let out = mca()
+        .args(["say", "hello", "--module", "nobody", "--prefix", &p])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no module 'nobody'"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

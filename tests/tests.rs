@@ -9,8 +9,8 @@ mod blackboard;
 mod bridge;
 // The framework core: launch, rates, stale inputs, restarts, config errors, graphs.
 mod launch;
-mod util;
 mod mission;
+mod util;
 // Proactive execution: replay a PDFI file, plot the run, simulate the serving scenario.
 mod proactive;
 // Handwriting and gestures: eval on the $1 logs, record, classify, bad files.

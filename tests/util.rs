@@ -43,7 +43,16 @@ impl Launch {
             .spawn()
             .expect("mca launch starts");
         let lines = Arc::new(Mutex::new(Vec::new()));
-        for stream in [child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>), child.stderr.take().map(|s| Box::new(s) as _)].into_iter().flatten() {
+        for stream in [
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child.stderr.take().map(|s| Box::new(s) as _),
+        ]
+        .into_iter()
+        .flatten()
+        {
             let lines = lines.clone();
             std::thread::spawn(move || {
                 for l in BufReader::new(stream).lines().map_while(Result::ok) {
@@ -62,7 +71,13 @@ impl Launch {
     pub fn wait_for(&self, needle: &str, timeout: Duration) -> Option<String> {
         let until = Instant::now() + timeout;
         while Instant::now() < until {
-            if let Some(l) = self.lines.lock().unwrap().iter().find(|l| l.contains(needle)) {
+            if let Some(l) = self
+                .lines
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|l| l.contains(needle))
+            {
                 return Some(l.clone());
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -71,8 +86,16 @@ impl Launch {
     }
 
     pub fn pid_of(&self, part: &str) -> i32 {
-        let line = self.wait_for(&format!("started part {part} (pid "), Duration::from_secs(30)).expect("part started");
-        line.rsplit("(pid ").next().and_then(|s| s.trim_end_matches(')').parse().ok()).expect("pid in line")
+        let line = self
+            .wait_for(
+                &format!("started part {part} (pid "),
+                Duration::from_secs(30),
+            )
+            .expect("part started");
+        line.rsplit("(pid ")
+            .next()
+            .and_then(|s| s.trim_end_matches(')').parse().ok())
+            .expect("pid in line")
     }
 
     /// Waits for the launcher to exit (bounded), returning its exit code and full output.
@@ -102,9 +125,17 @@ pub fn kill(pid: i32, sig: i32) {
 
 /// Shared-memory files of a prefix (iceoryx2 names them after our file prefix).
 pub fn shm_files(prefix: &str) -> Vec<String> {
-    let want = format!("mca_{}_", prefix.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_"));
+    let want = format!(
+        "mca_{}_",
+        prefix.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_")
+    );
     std::fs::read_dir("/dev/shm")
-        .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).filter(|n| n.starts_with(&want)).collect())
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .filter(|n| n.starts_with(&want))
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -117,7 +148,6 @@ pub fn tempdir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).expect("temp dir");
     d
 }
-
 
 impl Drop for Launch {
     /// A test that ends early (or fails) stops its system in order instead of leaving it running.

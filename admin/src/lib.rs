@@ -59,15 +59,31 @@ impl Admin {
     pub fn new(prefix: &str) -> Result<Admin, AdminError> {
         let transport = Transport::new(prefix)?;
         let client = AdminClient::new(&transport)?;
-        Ok(Admin { transport, client, timeout: Duration::from_millis(1500), placed: Default::default() })
+        Ok(Admin {
+            transport,
+            client,
+            timeout: Duration::from_millis(1500),
+            placed: Default::default(),
+        })
     }
 
     /// Sends one request to one part.
     pub fn call(&self, part: &str, req: &AdminRequest) -> Result<Value, AdminError> {
-        let bytes = serde_json::to_vec(req).map_err(|e| AdminError::BadAnswer { part: part.into(), detail: e.to_string() })?;
+        let bytes = serde_json::to_vec(req).map_err(|e| AdminError::BadAnswer {
+            part: part.into(),
+            detail: e.to_string(),
+        })?;
         let answer = self.client.call(part, &bytes, self.timeout)?;
-        let resp: AdminResponse = serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer { part: part.into(), detail: e.to_string() })?;
-        if resp.ok { Ok(resp.data) } else { Err(AdminError::Refused(resp.error.unwrap_or_default())) }
+        let resp: AdminResponse =
+            serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
+                part: part.into(),
+                detail: e.to_string(),
+            })?;
+        if resp.ok {
+            Ok(resp.data)
+        } else {
+            Err(AdminError::Refused(resp.error.unwrap_or_default()))
+        }
     }
 
     /// Every part whose admin node is alive, with its info (or `not answering`).
@@ -91,7 +107,15 @@ impl Admin {
                     threads: info["threads"].as_array().cloned().unwrap_or_default(),
                     name,
                 },
-                Err(_) => LivePart { name, pid, state: "not answering".into(), host: None, system: None, uptime_s: None, threads: vec![] },
+                Err(_) => LivePart {
+                    name,
+                    pid,
+                    state: "not answering".into(),
+                    host: None,
+                    system: None,
+                    uptime_s: None,
+                    threads: vec![],
+                },
             })
             .collect()
     }
@@ -99,7 +123,10 @@ impl Admin {
     /// The configured graph, from the first part that answers, with each part marked live or not.
     pub fn graph(&self) -> Result<(Value, Vec<LivePart>), AdminError> {
         let parts = self.parts();
-        let mut last = AdminError::NotFound(format!("no running parts under prefix '{}'", self.transport.prefix()));
+        let mut last = AdminError::NotFound(format!(
+            "no running parts under prefix '{}'",
+            self.transport.prefix()
+        ));
         for p in parts.iter().filter(|p| p.state == "running") {
             match self.call(&p.name, &AdminRequest::Graph) {
                 Ok(g) => return Ok((g, parts)),
@@ -119,33 +146,64 @@ impl Admin {
         if let Some(m) = modules.iter().find(|m| m["name"] == module) {
             let part = m["part"].as_str().unwrap_or_default().to_string();
             if !parts.iter().any(|p| p.name == part && p.state == "running") {
-                return Err(AdminError::NotFound(format!("module '{module}' belongs to part '{part}', which is not running")));
+                return Err(AdminError::NotFound(format!(
+                    "module '{module}' belongs to part '{part}', which is not running"
+                )));
             }
-            self.placed.borrow_mut().insert(module.to_string(), part.clone());
+            self.placed
+                .borrow_mut()
+                .insert(module.to_string(), part.clone());
             return Ok(part);
         }
-        let names: Vec<String> = modules.iter().filter_map(|m| m["name"].as_str().map(str::to_string)).collect();
+        let names: Vec<String> = modules
+            .iter()
+            .filter_map(|m| m["name"].as_str().map(str::to_string))
+            .collect();
         let near = mca_core::near_names(module, names.iter().map(String::as_str));
-        let hint = if near.is_empty() { format!(" (modules: {})", names.join(", ")) } else { format!(" (did you mean {}?)", near.join(" or ")) };
-        Err(AdminError::NotFound(format!("no module '{module}' in the running system{hint}")))
+        let hint = if near.is_empty() {
+            format!(" (modules: {})", names.join(", "))
+        } else {
+            format!(" (did you mean {}?)", near.join(" or "))
+        };
+        Err(AdminError::NotFound(format!(
+            "no module '{module}' in the running system{hint}"
+        )))
     }
 
     /// Values of the edges a path names (a module, an edge, or one element).
     pub fn values(&self, path: &Path) -> Result<Value, AdminError> {
         let part = self.part_of(&path.module)?;
-        let data = self.call(&part, &AdminRequest::Values { module: path.module.clone(), edge: path.edge.clone() })?;
+        let data = self.call(
+            &part,
+            &AdminRequest::Values {
+                module: path.module.clone(),
+                edge: path.edge.clone(),
+            },
+        )?;
         match &path.element {
             None => Ok(data),
             Some(el) => {
                 let edge = path.edge.clone().unwrap_or_default();
                 let elems = data["edges"][&edge].as_array().cloned().unwrap_or_default();
                 match elems.iter().find(|e| e["name"] == el.as_str()) {
-                    Some(e) => Ok(serde_json::json!({ "module": path.module, "part": part, "edge": edge, "element": e })),
+                    Some(e) => Ok(
+                        serde_json::json!({ "module": path.module, "part": part, "edge": edge, "element": e }),
+                    ),
                     None => {
-                        let names: Vec<String> = elems.iter().filter_map(|e| e["name"].as_str().map(str::to_string)).collect();
+                        let names: Vec<String> = elems
+                            .iter()
+                            .filter_map(|e| e["name"].as_str().map(str::to_string))
+                            .collect();
                         let near = mca_core::near_names(el, names.iter().map(String::as_str));
-                        let hint = if near.is_empty() { format!(" (elements: {})", names.join(", ")) } else { format!(" (did you mean {}?)", near.join(" or ")) };
-                        Err(AdminError::NotFound(format!("no element '{el}' in {}.{edge}{hint}", path.module)))
+                        let hint = if near.is_empty() {
+                            format!(" (elements: {})", names.join(", "))
+                        } else {
+                            format!(" (did you mean {}?)", near.join(" or "))
+                        };
+                        Err(AdminError::NotFound(format!(
+                            "no element '{el}' in {}.{edge}{hint}",
+                            path.module
+                        )))
                     }
                 }
             }
@@ -155,13 +213,25 @@ impl Admin {
     /// A module's parameters.
     pub fn params(&self, module: &str) -> Result<Value, AdminError> {
         let part = self.part_of(module)?;
-        self.call(&part, &AdminRequest::Params { module: module.to_string() })
+        self.call(
+            &part,
+            &AdminRequest::Params {
+                module: module.to_string(),
+            },
+        )
     }
 
     /// Sets a parameter (`module.param`), returning the value the module now has.
     pub fn set(&self, module: &str, name: &str, value: &str) -> Result<Value, AdminError> {
         let part = self.part_of(module)?;
-        self.call(&part, &AdminRequest::SetParam { module: module.into(), name: name.into(), value: value.into() })
+        self.call(
+            &part,
+            &AdminRequest::SetParam {
+                module: module.into(),
+                name: name.into(),
+                value: value.into(),
+            },
+        )
     }
 
     /// Timing of every thread of every running part.
@@ -169,7 +239,11 @@ impl Admin {
         self.parts()
             .into_iter()
             .map(|p| {
-                let s = if p.state == "running" { self.call(&p.name, &AdminRequest::Stats) } else { Err(AdminError::NotFound("not answering".into())) };
+                let s = if p.state == "running" {
+                    self.call(&p.name, &AdminRequest::Stats)
+                } else {
+                    Err(AdminError::NotFound("not answering".into()))
+                };
                 (p, s)
             })
             .collect()
@@ -178,7 +252,13 @@ impl Admin {
     /// A text request to a module (the dialog manager's utterances).
     pub fn request(&self, module: &str, text: &str) -> Result<String, AdminError> {
         let part = self.part_of(module)?;
-        let v = self.call(&part, &AdminRequest::Request { module: module.into(), text: text.into() })?;
+        let v = self.call(
+            &part,
+            &AdminRequest::Request {
+                module: module.into(),
+                text: text.into(),
+            },
+        )?;
         Ok(v["answer"].as_str().unwrap_or_default().to_string())
     }
 
@@ -187,7 +267,12 @@ impl Admin {
         let (graph, _) = self.graph()?;
         Ok(graph["modules"]
             .as_array()
-            .map(|ms| ms.iter().filter(|m| m["type"] == type_name).filter_map(|m| m["name"].as_str().map(str::to_string)).collect())
+            .map(|ms| {
+                ms.iter()
+                    .filter(|m| m["type"] == type_name)
+                    .filter_map(|m| m["name"].as_str().map(str::to_string))
+                    .collect()
+            })
             .unwrap_or_default())
     }
 }

@@ -58,9 +58,10 @@ struct PatternReader {
 
 impl Module for PatternReader {
     fn interface(&self) -> Interface {
-        Interface::new()
-            .sensor_out(EdgeSpec::new(["version", "age", "size", "torn"]).with("age", "s"))
-            .reads("area")
+        let mut out = EdgeSpec::new(["version", "age", "size", "torn"]);
+        out.elements[1].unit = Some("s".into());
+        out.elements[2].unit = Some("B".into());
+        Interface::new().sensor_out(out).reads("area")
     }
 
     fn attach(&mut self, blackboards: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {

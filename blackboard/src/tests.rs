@@ -536,6 +536,12 @@ fn pattern_modules_run_through_bindings() -> TestResult {
     let mut reader = build("blackboard.pattern_reader", &[])?;
     let wi = writer.interface();
     assert_eq!(wi.writes.first().map(|p| p.size), Some(1000));
+    let ri = reader.interface();
+    assert_eq!(
+        ri.sensor_out.names().collect::<Vec<_>>(),
+        ["version", "age", "size", "torn"],
+        "each element once"
+    );
     let set = BlackboardSet::new(&p)?;
     writer.attach(&mut Bindings::new(&set, "w").write("area", "board", 1000))?;
     reader.attach(&mut Bindings::new(&set, "r").read("area", "board"))?;

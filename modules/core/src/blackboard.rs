@@ -56,7 +56,9 @@ pub trait BlackboardWriter: Send {
     /// what it published must not pretend to.
     fn update(&mut self, fill: &mut dyn FnMut(&mut [u8])) -> Result<u64, ModuleError> {
         let _ = fill;
-        Err(ModuleError::failed("this blackboard writer cannot update in place; use write"))
+        Err(ModuleError::failed(
+            "this blackboard writer cannot update in place; use write",
+        ))
     }
 }
 
@@ -75,7 +77,10 @@ pub trait BlackboardAccess {
 }
 
 /// Writes a plain-data value as the whole content of a blackboard.
-pub fn write_pod<T: bytemuck::NoUninit>(w: &mut dyn BlackboardWriter, value: &T) -> Result<u64, ModuleError> {
+pub fn write_pod<T: bytemuck::NoUninit>(
+    w: &mut dyn BlackboardWriter,
+    value: &T,
+) -> Result<u64, ModuleError> {
     let src = bytemuck::bytes_of(value);
     w.write(&mut |area: &mut [u8]| {
         let n = src.len().min(area.len());

@@ -167,12 +167,18 @@ impl Interface {
 
     /// Declares a blackboard the module writes, `size` bytes.
     pub fn writes(mut self, port: &str, size: usize) -> Interface {
-        self.writes.push(crate::BlackboardPort { port: port.to_string(), size });
+        self.writes.push(crate::BlackboardPort {
+            port: port.to_string(),
+            size,
+        });
         self
     }
     /// Declares a blackboard the module reads.
     pub fn reads(mut self, port: &str) -> Interface {
-        self.reads.push(crate::BlackboardPort { port: port.to_string(), size: 0 });
+        self.reads.push(crate::BlackboardPort {
+            port: port.to_string(),
+            size: 0,
+        });
         self
     }
 
@@ -246,7 +252,10 @@ pub struct EdgeOut<'a> {
 
 impl<'a> EdgeOut<'a> {
     pub fn new(values: &'a mut [f64]) -> EdgeOut<'a> {
-        EdgeOut { values, written: false }
+        EdgeOut {
+            values,
+            written: false,
+        }
     }
 
     /// True when anything was written through this handle.

@@ -53,7 +53,9 @@ mod module;
 mod param;
 mod registry;
 
-pub use blackboard::{BlackboardAccess, BlackboardPort, BlackboardReader, BlackboardView, BlackboardWriter, write_pod};
+pub use blackboard::{
+    BlackboardAccess, BlackboardPort, BlackboardReader, BlackboardView, BlackboardWriter, write_pod,
+};
 pub use bytemuck;
 pub use edge::{EdgeIn, EdgeKind, EdgeOut, EdgeSpec, ElementSpec, Interface};
 pub use module::{ControlIo, Cycle, Module, ModuleError, SenseIo};

@@ -336,7 +336,10 @@ mod tests {
             p.set_runtime("kp", ParamValue::Bool(true)),
             Err(ParamError::WrongType { .. })
         ));
-        assert_eq!(p.set_runtime("kp", ParamValue::I64(2)), Ok(ParamValue::F64(2.0)));
+        assert_eq!(
+            p.set_runtime("kp", ParamValue::I64(2)),
+            Ok(ParamValue::F64(2.0))
+        );
         assert_eq!(p.f64("kp"), Ok(2.0));
     }
 

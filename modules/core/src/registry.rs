@@ -110,7 +110,12 @@ pub fn near_names<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>)
     scored.sort();
     // Only the closest few: a far second guess is noise next to a one-letter typo.
     let best = scored.first().map_or(0, |(d, _)| *d);
-    scored.into_iter().filter(|(d, _)| *d <= best + 1).take(3).map(|(_, c)| c.to_string()).collect()
+    scored
+        .into_iter()
+        .filter(|(d, _)| *d <= best + 1)
+        .take(3)
+        .map(|(_, c)| c.to_string())
+        .collect()
 }
 
 fn edit_distance(a: &str, b: &str) -> usize {

@@ -24,7 +24,9 @@ pub fn ping_stats() -> PingStats {
 }
 
 fn width_spec() -> ParamSpec {
-    ParamSpec::i64("width", 1, "elements per sample (8 bytes each)").range(1.0, 1_048_576.0).startup_only()
+    ParamSpec::i64("width", 1, "elements per sample (8 bytes each)")
+        .range(1.0, 1_048_576.0)
+        .startup_only()
 }
 
 fn width(p: &ParamSet) -> Result<usize, BuildError> {
@@ -72,10 +74,20 @@ pub fn ping_descriptor() -> ModuleDescriptor {
         doc: "sends a sequence number, times its return (benchmark driver)",
         params: vec![
             width_spec(),
-            ParamSpec::i64("rounds", 0, "round trips to measure, then stop sending (0: no limit)").range(0.0, 1e12),
+            ParamSpec::i64(
+                "rounds",
+                0,
+                "round trips to measure, then stop sending (0: no limit)",
+            )
+            .range(0.0, 1e12),
         ],
         build: |p| {
-            Ok(Box::new(Ping { width: width(p)?, rounds: p.i64("rounds")? as u64, seq: 0, sent: None }))
+            Ok(Box::new(Ping {
+                width: width(p)?,
+                rounds: p.i64("rounds")? as u64,
+                seq: 0,
+                sent: None,
+            }))
         },
     }
 }
@@ -90,13 +102,12 @@ impl Module for Ping {
     fn control(&mut self, _c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let back = io.sensor_in.get(0) as u64;
         let answered = self.sent.is_some() && back == self.seq && !io.sensor_in.is_stale(0);
-        if answered
-            && let Some(t) = self.sent.take() {
-                let ns = t.elapsed().as_nanos() as u64;
-                if let Ok(mut s) = STATS.lock() {
-                    s.rtt_ns.push(ns);
-                }
+        if answered && let Some(t) = self.sent.take() {
+            let ns = t.elapsed().as_nanos() as u64;
+            if let Ok(mut s) = STATS.lock() {
+                s.rtt_ns.push(ns);
             }
+        }
         // No answer for a long time: the peer was not connected yet; send the next number.
         if self.sent.is_some_and(|t| t.elapsed().as_millis() > 50) {
             self.sent = None;

@@ -34,7 +34,14 @@ pub fn descriptor() -> ModuleDescriptor {
         ],
         build: |p| {
             let (kp, ki, kd, limit) = gains(p)?;
-            Ok(Box::new(Pid { kp, ki, kd, limit, integral: 0.0, last_x: None }))
+            Ok(Box::new(Pid {
+                kp,
+                ki,
+                kd,
+                limit,
+                integral: 0.0,
+                last_x: None,
+            }))
         },
     }
 }
@@ -43,7 +50,11 @@ impl Module for Pid {
     fn interface(&self) -> Interface {
         Interface::new()
             .control_in(EdgeSpec::default().with("setpoint", "m"))
-            .sensor_in(EdgeSpec::default().with("position", "m").with("velocity", "m/s"))
+            .sensor_in(
+                EdgeSpec::default()
+                    .with("position", "m")
+                    .with("velocity", "m/s"),
+            )
             .control_out(EdgeSpec::default().with("force", "N"))
     }
 

@@ -40,11 +40,13 @@ pub fn descriptor() -> ModuleDescriptor {
             ParamSpec::f64("mass", 1.0, "moving mass [kg]").range(0.01, 1000.0),
             ParamSpec::f64("damping", 2.0, "viscous damping [N s/m]").range(0.0, 1000.0),
             ParamSpec::f64("limit", 1.0, "end stops at +-limit [m]").range(0.01, 100.0),
-            ParamSpec::f64("noise", 0.001, "std. deviation of the position noise [m]").range(0.0, 1.0),
+            ParamSpec::f64("noise", 0.001, "std. deviation of the position noise [m]")
+                .range(0.0, 1.0),
             ParamSpec::i64("seed", 1, "noise seed").startup_only(),
         ],
         build: |p| {
-            let noise = Normal::new(0.0, p.f64("noise")?).map_err(|e| BuildError::Invalid(e.to_string()))?;
+            let noise = Normal::new(0.0, p.f64("noise")?)
+                .map_err(|e| BuildError::Invalid(e.to_string()))?;
             Ok(Box::new(Plant {
                 trace: vec![[0.0; 2]; TRACE_LEN],
                 trace_at: 0,
@@ -65,7 +67,11 @@ impl Module for Plant {
     fn interface(&self) -> Interface {
         Interface::new()
             .control_in(EdgeSpec::default().with("force", "N"))
-            .sensor_out(EdgeSpec::default().with("position", "m").with("velocity", "m/s"))
+            .sensor_out(
+                EdgeSpec::default()
+                    .with("position", "m")
+                    .with("velocity", "m/s"),
+            )
             .writes("trace", TRACE_BYTES)
     }
 
@@ -76,7 +82,11 @@ impl Module for Plant {
 
     fn sense(&mut self, c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
         // A stale force command means the controller is gone: the plant coasts (force 0).
-        let f = if io.control_in.is_stale(F_IN) { 0.0 } else { io.control_in.get(F_IN) };
+        let f = if io.control_in.is_stale(F_IN) {
+            0.0
+        } else {
+            io.control_in.get(F_IN)
+        };
         let dt = c.dt();
         self.v += dt * (f - self.damping * self.v) / self.mass;
         self.x += dt * self.v;
@@ -104,10 +114,18 @@ impl Module for Plant {
     }
 
     fn param_changed(&mut self, _: &str, _: &ParamValue, p: &ParamSet) -> Result<(), ModuleError> {
-        self.mass = p.f64("mass").map_err(|e| ModuleError::failed(e.to_string()))?;
-        self.damping = p.f64("damping").map_err(|e| ModuleError::failed(e.to_string()))?;
-        self.limit = p.f64("limit").map_err(|e| ModuleError::failed(e.to_string()))?;
-        let sd = p.f64("noise").map_err(|e| ModuleError::failed(e.to_string()))?;
+        self.mass = p
+            .f64("mass")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
+        self.damping = p
+            .f64("damping")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
+        self.limit = p
+            .f64("limit")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
+        let sd = p
+            .f64("noise")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
         self.noise = Normal::new(0.0, sd).map_err(|e| ModuleError::failed(e.to_string()))?;
         Ok(())
     }
@@ -128,7 +146,11 @@ mod tests {
         let stale = [false];
         let mut out = [0.0; 2];
         for i in 0..20_000 {
-            let c = Cycle { count: i, now: Duration::from_millis(i), period: Duration::from_millis(1) };
+            let c = Cycle {
+                count: i,
+                now: Duration::from_millis(i),
+                period: Duration::from_millis(1),
+            };
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(&[], &[]),
                 control_in: EdgeIn::new(&cin, &stale),

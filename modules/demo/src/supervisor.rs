@@ -60,14 +60,22 @@ impl Module for Supervisor {
     }
 
     fn sense(&mut self, _c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
-        let sp = if self.step.is_multiple_of(2) { self.low } else { self.high };
+        let sp = if self.step.is_multiple_of(2) {
+            self.low
+        } else {
+            self.high
+        };
         io.sensor_out.set(0, sp - io.sensor_in.get(0));
         Ok(())
     }
 
     fn control(&mut self, c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let step = (c.t() / self.hold) as u64;
-        let sp = if step.is_multiple_of(2) { self.low } else { self.high };
+        let sp = if step.is_multiple_of(2) {
+            self.low
+        } else {
+            self.high
+        };
         io.control_out.set(0, sp);
         let sec = c.t() as u64;
         let every_second = (c.t() - sec as f64) < c.dt();
@@ -77,10 +85,18 @@ impl Module for Supervisor {
             } else {
                 let x = io.sensor_in.get(0);
                 let trace = match self.trace.as_mut().and_then(|r| r.latest()) {
-                    Some(v) => format!(" peak_speed={:.3} m/s (trace v{} {:.0} ms old)", peak_speed(v.bytes), v.version, v.age.as_secs_f64() * 1e3),
+                    Some(v) => format!(
+                        " peak_speed={:.3} m/s (trace v{} {:.0} ms old)",
+                        peak_speed(v.bytes),
+                        v.version,
+                        v.age.as_secs_f64() * 1e3
+                    ),
                     None => String::new(),
                 };
-                tracing::info!("t={sec:>3}s setpoint={sp:+.3} m position={x:+.3} m error={:+.3} m{trace}", sp - x);
+                tracing::info!(
+                    "t={sec:>3}s setpoint={sp:+.3} m position={x:+.3} m error={:+.3} m{trace}",
+                    sp - x
+                );
             }
         }
         self.step = step;
@@ -92,7 +108,9 @@ impl Module for Supervisor {
         self.low = get("low")?;
         self.high = get("high")?;
         self.hold = get("hold")?;
-        self.log = p.bool("log").map_err(|e| ModuleError::failed(e.to_string()))?;
+        self.log = p
+            .bool("log")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
         Ok(())
     }
 }

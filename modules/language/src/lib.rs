@@ -10,6 +10,8 @@
 //!   The abstract, indirect and button modes all live here.
 //! * [`DirectMapper`] is the direct mode: per-finger [`ContactSample`]s in, TCP, elbow and head
 //!   [`DirectSetpoint`]s out, at the sensor rate.
+//! * [`tactile`] adapts the tactile chain (`mca-tactile`) and handwriting classes
+//!   (`mca-symbols`): symbol ids by name, finished entries as `Input`s, contacts as finger samples.
 //! * [`modules`] wraps both as the module types `language.dfa` and `language.direct`;
 //!   [`word`] reads and runs the words typed to `mca language run`.
 //!
@@ -33,6 +35,7 @@ pub mod modules;
 mod parse;
 mod stroke;
 pub mod symbol;
+pub mod tactile;
 pub mod word;
 
 pub use command::{Command, CommandKind};

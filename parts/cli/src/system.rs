@@ -12,7 +12,6 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("demo.toml", include_str!("../../../config/demo.toml")),
 ];
 
-
 /// A config named on the command line: a path, or `embedded:NAME`.
 #[derive(Debug, Clone)]
 pub enum ConfigSpec {
@@ -34,7 +33,10 @@ impl ConfigSpec {
     /// How to name this config to a child process (absolute, so its working directory does not matter).
     pub fn to_arg(&self) -> String {
         match self {
-            ConfigSpec::File(p) => std::path::absolute(p).unwrap_or_else(|_| p.clone()).display().to_string(),
+            ConfigSpec::File(p) => std::path::absolute(p)
+                .unwrap_or_else(|_| p.clone())
+                .display()
+                .to_string(),
             ConfigSpec::Embedded(n) => format!("embedded:{n}"),
         }
     }
@@ -46,12 +48,17 @@ impl ConfigSpec {
             ConfigSpec::File(p) => mca_config::load(p, &registry),
             ConfigSpec::Embedded(name) => {
                 let loader = MemLoader(
-                    EMBEDDED.iter().map(|(n, t)| (Path::new("embedded").join(n), t.to_string())).collect(),
+                    EMBEDDED
+                        .iter()
+                        .map(|(n, t)| (Path::new("embedded").join(n), t.to_string()))
+                        .collect(),
                 );
                 mca_config::load_with(&loader, &Path::new("embedded").join(name), &registry)
             }
         };
-        result.map_err(|e| anyhow::anyhow!("{e}")).with_context(|| format!("invalid config {}", self.to_arg()))
+        result
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .with_context(|| format!("invalid config {}", self.to_arg()))
     }
 }
 

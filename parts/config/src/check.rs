@@ -76,7 +76,9 @@ fn gather<'f, T>(
             if name.is_empty() || name.contains(['.', '/', ' ']) {
                 ck.invalid(
                     loc.clone(),
-                    format!("{what} name '{name}' must be non-empty and contain no '.', '/' or spaces"),
+                    format!(
+                        "{what} name '{name}' must be non-empty and contain no '.', '/' or spaces"
+                    ),
                 );
             }
             seen.insert(name.clone(), loc.clone());
@@ -144,8 +146,20 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
 
     // Groups and modules share one namespace: both appear in edge paths.
     let mut seen = HashMap::new();
-    let raw_groups = gather(&mut ck, files, "group or module", |f| &f.raw.groups, &mut seen);
-    let raw_modules = gather(&mut ck, files, "group or module", |f| &f.raw.modules, &mut seen);
+    let raw_groups = gather(
+        &mut ck,
+        files,
+        "group or module",
+        |f| &f.raw.groups,
+        &mut seen,
+    );
+    let raw_modules = gather(
+        &mut ck,
+        files,
+        "group or module",
+        |f| &f.raw.modules,
+        &mut seen,
+    );
 
     let mut groups: Vec<Group> = raw_groups
         .iter()
@@ -173,7 +187,10 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
         let mut g = groups[i].parent;
         while let Some(j) = g {
             if seen_ids.contains(&j) {
-                ck.invalid(raw_groups[i].loc.clone(), format!("group '{}' is its own ancestor", groups[i].name));
+                ck.invalid(
+                    raw_groups[i].loc.clone(),
+                    format!("group '{}' is its own ancestor", groups[i].name),
+                );
                 groups[i].parent = None;
                 break;
             }
@@ -213,7 +230,13 @@ pub fn check(files: &[Parsed], registry: &Registry) -> Result<System, ConfigErro
     }
     check_single_driver(&mut ck, &sys);
     let mut seen = HashMap::new();
-    let raw_boards = gather(&mut ck, files, "blackboard", |f| &f.raw.blackboards, &mut seen);
+    let raw_boards = gather(
+        &mut ck,
+        files,
+        "blackboard",
+        |f| &f.raw.blackboards,
+        &mut seen,
+    );
     check_blackboards(&mut ck, &mut sys, &raw_boards);
     order_threads(&mut ck, &mut sys);
 
@@ -250,11 +273,26 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
         let v = h.value;
         let at = |s: &Spanned<String>| h.src.loc(s.span().start);
         for a in [Some(&v.address), v.listen.as_ref()].into_iter().flatten() {
-            if a.get_ref().rsplit_once(':').is_none_or(|(host, port)| host.is_empty() || port.parse::<u16>().is_err()) {
-                ck.invalid(at(a), format!("host '{}': address '{}' is not HOST:PORT", h.name, a.get_ref()));
+            if a.get_ref()
+                .rsplit_once(':')
+                .is_none_or(|(host, port)| host.is_empty() || port.parse::<u16>().is_err())
+            {
+                ck.invalid(
+                    at(a),
+                    format!(
+                        "host '{}': address '{}' is not HOST:PORT",
+                        h.name,
+                        a.get_ref()
+                    ),
+                );
             }
         }
-        let dir = h.src.path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+        let dir = h
+            .src
+            .path
+            .parent()
+            .map(std::path::Path::to_path_buf)
+            .unwrap_or_default();
         let tls = match (&v.ca, &v.cert, &v.key) {
             (Some(ca), Some(cert), Some(key)) => Some(HostTls {
                 ca: dir.join(ca.get_ref()),
@@ -263,7 +301,10 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
             }),
             (None, None, None) => None,
             _ => {
-                ck.invalid(h.loc.clone(), format!("host '{}': give all of ca, cert and key, or none", h.name));
+                ck.invalid(
+                    h.loc.clone(),
+                    format!("host '{}': give all of ca, cert and key, or none", h.name),
+                );
                 None
             }
         };
@@ -286,19 +327,29 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
     {
         ck.invalid(
             raw[i].loc.clone(),
-            format!("host '{}' has no TLS files but host '{}' has: give every host ca, cert and key", hosts[i].name, with.name),
+            format!(
+                "host '{}' has no TLS files but host '{}' has: give every host ca, cert and key",
+                hosts[i].name, with.name
+            ),
         );
     }
     hosts
 }
 
-fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (Part, Option<ErrorPolicy>) {
+fn check_part(
+    ck: &mut Checker<'_>,
+    p: &Named<'_, RawPart>,
+    hosts: &[Host],
+) -> (Part, Option<ErrorPolicy>) {
     let raw = p.value;
     let src = p.src;
     if let Some(h) = &raw.host {
         let names: Vec<String> = hosts.iter().map(|h| h.name.clone()).collect();
         if !names.contains(h.get_ref()) {
-            ck.err(src.loc(h.span().start), unknown("host", h.get_ref(), &names));
+            ck.err(
+                src.loc(h.span().start),
+                unknown("host", h.get_ref(), &names),
+            );
         }
     }
     let restart = match &raw.restart {
@@ -306,7 +357,10 @@ fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (
         Some(r) => RestartPolicy::parse(r.get_ref()).unwrap_or_else(|| {
             ck.invalid(
                 src.loc(r.span().start),
-                format!("restart '{}' must be never, on-failure or always", r.get_ref()),
+                format!(
+                    "restart '{}' must be never, on-failure or always",
+                    r.get_ref()
+                ),
             );
             RestartPolicy::Never
         }),
@@ -319,14 +373,27 @@ fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (
     let policy = raw.on_error.as_ref().and_then(|s| error_policy(ck, src, s));
     let mut threads = Vec::new();
     if raw.threads.is_empty() {
-        ck.invalid(p.loc.clone(), format!("part '{}' has no threads (add [parts.{}.threads.main] with a cycle)", p.name, p.name));
+        ck.invalid(
+            p.loc.clone(),
+            format!(
+                "part '{}' has no threads (add [parts.{}.threads.main] with a cycle)",
+                p.name, p.name
+            ),
+        );
     }
     for (tname, t) in &raw.threads {
         let tloc = src.loc(tname.span().start);
         let t = t.get_ref();
         let trigger = match &t.cycle {
             None => {
-                ck.invalid(tloc.clone(), format!("thread '{}' of part '{}' has no cycle time", tname.get_ref(), p.name));
+                ck.invalid(
+                    tloc.clone(),
+                    format!(
+                        "thread '{}' of part '{}' has no cycle time",
+                        tname.get_ref(),
+                        p.name
+                    ),
+                );
                 Trigger::Input
             }
             Some(c) if c.get_ref() == "input" => Trigger::Input,
@@ -344,7 +411,10 @@ fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (
             if (1..=99).contains(&v) {
                 Some(v as i32)
             } else {
-                ck.invalid(src.loc(pr.span().start), format!("priority {v} must be 1-99 (SCHED_FIFO)"));
+                ck.invalid(
+                    src.loc(pr.span().start),
+                    format!("priority {v} must be 1-99 (SCHED_FIFO)"),
+                );
                 None
             }
         });
@@ -353,7 +423,10 @@ fn check_part(ck: &mut Checker<'_>, p: &Named<'_, RawPart>, hosts: &[Host]) -> (
             if (0..1024).contains(&v) {
                 Some(v as usize)
             } else {
-                ck.invalid(src.loc(c.span().start), format!("cpu {v} is not a CPU number"));
+                ck.invalid(
+                    src.loc(c.span().start),
+                    format!("cpu {v} is not a CPU number"),
+                );
                 None
             }
         });
@@ -393,7 +466,10 @@ fn error_policy(ck: &mut Checker<'_>, src: &Source, s: &Spanned<String>) -> Opti
     if p.is_none() {
         ck.invalid(
             src.loc(s.span().start),
-            format!("on_error '{}' must be ignore, skip-cycle or stop-part", s.get_ref()),
+            format!(
+                "on_error '{}' must be ignore, skip-cycle or stop-part",
+                s.get_ref()
+            ),
         );
     }
     p
@@ -422,7 +498,10 @@ fn check_module(
     let part = match part_names.iter().position(|n| n == raw.part.get_ref()) {
         Some(p) => Some(p),
         None => {
-            ck.err(src.loc(raw.part.span().start), unknown("part", raw.part.get_ref(), &part_names));
+            ck.err(
+                src.loc(raw.part.span().start),
+                unknown("part", raw.part.get_ref(), &part_names),
+            );
             None
         }
     };
@@ -448,7 +527,10 @@ fn check_module(
     let group = raw.group.as_ref().and_then(|g| {
         let found = group_names.iter().position(|n| n == g.get_ref());
         if found.is_none() {
-            ck.err(src.loc(g.span().start), unknown("group", g.get_ref(), group_names));
+            ck.err(
+                src.loc(g.span().start),
+                unknown("group", g.get_ref(), group_names),
+            );
         }
         found
     });
@@ -462,7 +544,14 @@ fn check_module(
     let desc = match ck.registry.get(raw.type_name.get_ref()) {
         Ok(d) => d,
         Err(RegistryError::Unknown { name, near }) => {
-            ck.err(src.loc(raw.type_name.span().start), ConfigErrorKind::Unknown { what: "module type", name, near });
+            ck.err(
+                src.loc(raw.type_name.span().start),
+                ConfigErrorKind::Unknown {
+                    what: "module type",
+                    name,
+                    near,
+                },
+            );
             return None;
         }
         Err(e) => {
@@ -475,7 +564,13 @@ fn check_module(
     for (k, v) in &raw.params {
         let loc = src.loc(k.span().start);
         let Some(value) = toml_to_param(v.get_ref()) else {
-            ck.invalid(loc, format!("parameter '{}' must be a number, bool or string", k.get_ref()));
+            ck.invalid(
+                loc,
+                format!(
+                    "parameter '{}' must be a number, bool or string",
+                    k.get_ref()
+                ),
+            );
             params_ok = false;
             continue;
         };
@@ -498,7 +593,13 @@ fn check_module(
         let edge = interface.edge(kind);
         for (i, e) in edge.elements.iter().enumerate() {
             if edge.elements[..i].iter().any(|o| o.name == e.name) {
-                ck.invalid(m.loc.clone(), format!("module type '{}' declares element '{}' twice in {kind}", desc.type_name, e.name));
+                ck.invalid(
+                    m.loc.clone(),
+                    format!(
+                        "module type '{}' declares element '{}' twice in {kind}",
+                        desc.type_name, e.name
+                    ),
+                );
             }
         }
     }
@@ -533,26 +634,44 @@ fn resolve(
     };
     let element = it.next();
     let Some(kind) = EdgeKind::parse(kind_s) else {
-        let kinds: Vec<String> = EdgeKind::ALL.iter().map(|k| k.as_str().to_string()).collect();
+        let kinds: Vec<String> = EdgeKind::ALL
+            .iter()
+            .map(|k| k.as_str().to_string())
+            .collect();
         return Err(unknown("edge", kind_s, &kinds));
     };
     if let Some(m) = sys.module_by_name(name) {
         let edge = sys.modules[m].interface.edge(kind);
-        let one = |i| vec![ElemRef { module: m, kind, element: i }];
+        let one = |i| {
+            vec![ElemRef {
+                module: m,
+                kind,
+                element: i,
+            }]
+        };
         return match element {
             None => Ok((kind, (0..edge.width()).map(one).collect())),
             Some(e) => match edge.index_of(e) {
                 Some(i) => Ok((kind, vec![one(i)])),
                 None => {
                     let names: Vec<String> = edge.names().map(str::to_string).collect();
-                    Err(unknown("element", &format!("{name}.{kind_s}.{e}"), &names.iter().map(|n| format!("{name}.{kind_s}.{n}")).collect::<Vec<_>>()))
+                    Err(unknown(
+                        "element",
+                        &format!("{name}.{kind_s}.{e}"),
+                        &names
+                            .iter()
+                            .map(|n| format!("{name}.{kind_s}.{n}"))
+                            .collect::<Vec<_>>(),
+                    ))
                 }
             },
         };
     }
     if let Some(gi) = raw_groups.iter().position(|g| g.name == name) {
         if depth > MAX_GROUP_DEPTH {
-            return Err(ConfigErrorKind::Invalid(format!("groups nested deeper than {MAX_GROUP_DEPTH} resolving '{path}'")));
+            return Err(ConfigErrorKind::Invalid(format!(
+                "groups nested deeper than {MAX_GROUP_DEPTH} resolving '{path}'"
+            )));
         }
         let g = raw_groups[gi].value;
         let table = match kind {
@@ -566,14 +685,18 @@ fn resolve(
             for t in targets.items() {
                 let (k, pos) = resolve(sys, raw_groups, t, depth + 1)?;
                 if k != kind {
-                    return Err(ConfigErrorKind::Invalid(format!("group '{name}' exposes {kind}.{el} as '{t}', which is a {k}")));
+                    return Err(ConfigErrorKind::Invalid(format!(
+                        "group '{name}' exposes {kind}.{el} as '{t}', which is a {k}"
+                    )));
                 }
                 for p in pos {
                     refs.extend(p);
                 }
             }
             if kind.is_output() && refs.len() != 1 {
-                return Err(ConfigErrorKind::Invalid(format!("group output '{name}.{kind}.{el}' must name exactly one child element")));
+                return Err(ConfigErrorKind::Invalid(format!(
+                    "group output '{name}.{kind}.{el}' must name exactly one child element"
+                )));
             }
             Ok(refs)
         };
@@ -588,7 +711,10 @@ fn resolve(
             Some(e) => match table.get(e) {
                 Some(t) => Ok((kind, vec![resolve_el(e, t.get_ref())?])),
                 None => {
-                    let names: Vec<String> = table.keys().map(|n| format!("{name}.{kind_s}.{n}")).collect();
+                    let names: Vec<String> = table
+                        .keys()
+                        .map(|n| format!("{name}.{kind_s}.{n}"))
+                        .collect();
                     Err(unknown("element", &format!("{name}.{kind_s}.{e}"), &names))
                 }
             },
@@ -617,7 +743,12 @@ fn check_exposed(
             EdgeKind::SensorOut => &g.sensor_out,
         };
         for (el, t) in table {
-            match resolve(sys, raw_groups, &format!("{name}.{}.{el}", kind.as_str()), 0) {
+            match resolve(
+                sys,
+                raw_groups,
+                &format!("{name}.{}.{el}", kind.as_str()),
+                0,
+            ) {
                 Ok((_, pos)) => out.push(Exposed {
                     kind,
                     element: el.clone(),
@@ -630,7 +761,13 @@ fn check_exposed(
     out
 }
 
-fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, RawGroup>], e: &RawEdge, src: &Source) {
+fn check_edge(
+    ck: &mut Checker<'_>,
+    sys: &mut System,
+    raw_groups: &[Named<'_, RawGroup>],
+    e: &RawEdge,
+    src: &Source,
+) {
     let from_loc = src.loc(e.from.span().start);
     let to_loc = src.loc(e.to.span().start);
     let from = resolve(sys, raw_groups, e.from.get_ref(), 0);
@@ -650,15 +787,37 @@ fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, Ra
     let (fk, fpos) = from;
     let (tk, tpos) = to;
     if !fk.is_output() {
-        ck.invalid(from_loc, format!("'from' must be an output edge (control_out or sensor_out), '{}' is a {fk}", e.from.get_ref()));
+        ck.invalid(
+            from_loc,
+            format!(
+                "'from' must be an output edge (control_out or sensor_out), '{}' is a {fk}",
+                e.from.get_ref()
+            ),
+        );
         return;
     }
     if fk.matching_input() != Some(tk) {
-        ck.invalid(to_loc, format!("a {fk} can only feed a {}, '{}' is a {tk}", fk.matching_input().map_or("?", EdgeKind::as_str), e.to.get_ref()));
+        ck.invalid(
+            to_loc,
+            format!(
+                "a {fk} can only feed a {}, '{}' is a {tk}",
+                fk.matching_input().map_or("?", EdgeKind::as_str),
+                e.to.get_ref()
+            ),
+        );
         return;
     }
     if fpos.len() != tpos.len() {
-        ck.invalid(to_loc, format!("width mismatch: '{}' has {} elements, '{}' has {}", e.from.get_ref(), fpos.len(), e.to.get_ref(), tpos.len()));
+        ck.invalid(
+            to_loc,
+            format!(
+                "width mismatch: '{}' has {} elements, '{}' has {}",
+                e.from.get_ref(),
+                fpos.len(),
+                e.to.get_ref(),
+                tpos.len()
+            ),
+        );
         return;
     }
     if fpos.is_empty() {
@@ -672,13 +831,19 @@ fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, Ra
     for (f, t) in fpos.iter().zip(&tpos) {
         let Some(src_el) = f.first() else { continue };
         for dst in t {
-            by_pair.entry((src_el.module, dst.module)).or_default().push((src_el.element, dst.element));
+            by_pair
+                .entry((src_el.module, dst.module))
+                .or_default()
+                .push((src_el.element, dst.element));
         }
     }
     for ((fm, tm), pairs) in by_pair {
         let producer = &sys.modules[fm];
-        let period = sys.parts[producer.part].threads[producer.thread].trigger.period();
-        let stale_after = stale_override.unwrap_or_else(|| period.map_or(STALE_UNTIMED, |p| (p * STALE_CYCLES).max(STALE_MIN)));
+        let period = sys.parts[producer.part].threads[producer.thread]
+            .trigger
+            .period();
+        let stale_after = stale_override
+            .unwrap_or_else(|| period.map_or(STALE_UNTIMED, |p| (p * STALE_CYCLES).max(STALE_MIN)));
         sys.connections.push(Connection {
             from_module: fm,
             from_kind: fk,
@@ -693,10 +858,17 @@ fn check_edge(ck: &mut Checker<'_>, sys: &mut System, raw_groups: &[Named<'_, Ra
     }
 }
 
-fn check_blackboards(ck: &mut Checker<'_>, sys: &mut System, raw: &[Named<'_, crate::raw::RawBlackboard>]) {
+fn check_blackboards(
+    ck: &mut Checker<'_>,
+    sys: &mut System,
+    raw: &[Named<'_, crate::raw::RawBlackboard>],
+) {
     let mut bound: HashMap<(ModuleId, String, bool), String> = HashMap::new();
     for b in raw {
-        let mut port = |ck: &mut Checker<'_>, s: &Spanned<String>, writes: bool| -> Option<(ModuleId, String, usize)> {
+        let mut port = |ck: &mut Checker<'_>,
+                        s: &Spanned<String>,
+                        writes: bool|
+         -> Option<(ModuleId, String, usize)> {
             let loc = b.src.loc(s.span().start);
             let Some((m, p)) = s.get_ref().split_once('.') else {
                 ck.invalid(loc, format!("'{}' is not MODULE.PORT", s.get_ref()));
@@ -711,21 +883,43 @@ fn check_blackboards(ck: &mut Checker<'_>, sys: &mut System, raw: &[Named<'_, cr
             let ports = if writes { &iface.writes } else { &iface.reads };
             let Some(decl) = ports.iter().find(|x| x.port == p) else {
                 let names: Vec<String> = ports.iter().map(|x| x.port.clone()).collect();
-                let what = if writes { "blackboard writer port" } else { "blackboard reader port" };
-                ck.err(loc, unknown(what, &format!("{m}.{p}"), &names.iter().map(|n| format!("{m}.{n}")).collect::<Vec<_>>()));
+                let what = if writes {
+                    "blackboard writer port"
+                } else {
+                    "blackboard reader port"
+                };
+                ck.err(
+                    loc,
+                    unknown(
+                        what,
+                        &format!("{m}.{p}"),
+                        &names.iter().map(|n| format!("{m}.{n}")).collect::<Vec<_>>(),
+                    ),
+                );
                 return None;
             };
             if let Some(other) = bound.insert((mid, p.to_string(), writes), b.name.clone()) {
-                ck.invalid(loc, format!("port {m}.{p} is bound to blackboard '{other}' already"));
+                ck.invalid(
+                    loc,
+                    format!("port {m}.{p} is bound to blackboard '{other}' already"),
+                );
                 return None;
             }
             Some((mid, p.to_string(), decl.size))
         };
         let writer = port(ck, &b.value.writer, true);
-        let readers: Vec<(ModuleId, String)> = b.value.readers.iter().filter_map(|r| port(ck, r, false).map(|(m, p, _)| (m, p))).collect();
+        let readers: Vec<(ModuleId, String)> = b
+            .value
+            .readers
+            .iter()
+            .filter_map(|r| port(ck, r, false).map(|(m, p, _)| (m, p)))
+            .collect();
         if let Some((wm, wp, size)) = writer {
             if size == 0 {
-                ck.invalid(b.loc.clone(), format!("blackboard '{}': the writer declares size 0", b.name));
+                ck.invalid(
+                    b.loc.clone(),
+                    format!("blackboard '{}': the writer declares size 0", b.name),
+                );
             }
             sys.blackboards.push(crate::graph::Blackboard {
                 name: b.name.clone(),
@@ -742,11 +936,21 @@ fn check_single_driver(ck: &mut Checker<'_>, sys: &System) {
     let mut drivers: HashMap<ElemRef, &Connection> = HashMap::new();
     for c in &sys.connections {
         for &(_, t) in &c.pairs {
-            let key = ElemRef { module: c.to_module, kind: c.to_kind, element: t };
+            let key = ElemRef {
+                module: c.to_module,
+                kind: c.to_kind,
+                element: t,
+            };
             if let Some(first) = drivers.insert(key, c) {
                 let m = &sys.modules[c.to_module];
                 let el = &m.interface.edge(c.to_kind).elements[t].name;
-                ck.invalid(c.loc.clone(), format!("{}.{}.{el} is driven twice (also by '{}' at {})", m.name, c.to_kind, first.text, first.loc));
+                ck.invalid(
+                    c.loc.clone(),
+                    format!(
+                        "{}.{}.{el} is driven twice (also by '{}' at {})",
+                        m.name, c.to_kind, first.text, first.loc
+                    ),
+                );
             }
         }
     }
@@ -754,7 +958,11 @@ fn check_single_driver(ck: &mut Checker<'_>, sys: &System) {
 
 fn order_threads(ck: &mut Checker<'_>, sys: &mut System) {
     for (mi, m) in sys.modules.iter().enumerate() {
-        if let Some(t) = sys.parts.get_mut(m.part).and_then(|p| p.threads.get_mut(m.thread)) {
+        if let Some(t) = sys
+            .parts
+            .get_mut(m.part)
+            .and_then(|p| p.threads.get_mut(m.thread))
+        {
             t.modules.push(mi);
         }
     }
@@ -772,12 +980,23 @@ fn order_threads(ck: &mut Checker<'_>, sys: &mut System) {
 
 /// Orders a thread's modules so producers of `family` edges come before consumers; a loop
 /// without `delay` is an error.
-fn topo(ck: &mut Checker<'_>, sys: &System, members: &[ModuleId], family: EdgeKind) -> Vec<ModuleId> {
+fn topo(
+    ck: &mut Checker<'_>,
+    sys: &System,
+    members: &[ModuleId],
+    family: EdgeKind,
+) -> Vec<ModuleId> {
     let inside = |m: ModuleId| members.contains(&m);
     let links: Vec<&Connection> = sys
         .connections
         .iter()
-        .filter(|c| c.from_kind == family && !c.delay && inside(c.from_module) && inside(c.to_module) && c.from_module != c.to_module)
+        .filter(|c| {
+            c.from_kind == family
+                && !c.delay
+                && inside(c.from_module)
+                && inside(c.to_module)
+                && c.from_module != c.to_module
+        })
         .collect();
     let mut indeg: HashMap<ModuleId, usize> = members.iter().map(|&m| (m, 0)).collect();
     for c in &links {
@@ -786,14 +1005,31 @@ fn topo(ck: &mut Checker<'_>, sys: &System, members: &[ModuleId], family: EdgeKi
     let mut order = Vec::new();
     let mut done = vec![false; sys.modules.len()];
     while order.len() < members.len() {
-        let next = members.iter().copied().find(|m| !done[*m] && indeg.get(m) == Some(&0));
+        let next = members
+            .iter()
+            .copied()
+            .find(|m| !done[*m] && indeg.get(m) == Some(&0));
         let Some(m) = next else {
-            let rest: Vec<&str> = members.iter().filter(|m| !done[**m]).map(|m| sys.modules[*m].name.as_str()).collect();
-            let loc = links.iter().find(|c| !done[c.from_module]).map(|c| c.loc.clone());
-            let msg = format!("a loop of {} edges inside one thread with no delay, through {} (mark one edge with delay = true)", family.as_str(), rest.join(", "));
+            let rest: Vec<&str> = members
+                .iter()
+                .filter(|m| !done[**m])
+                .map(|m| sys.modules[*m].name.as_str())
+                .collect();
+            let loc = links
+                .iter()
+                .find(|c| !done[c.from_module])
+                .map(|c| c.loc.clone());
+            let msg = format!(
+                "a loop of {} edges inside one thread with no delay, through {} (mark one edge with delay = true)",
+                family.as_str(),
+                rest.join(", ")
+            );
             match loc {
                 Some(l) => ck.invalid(l, msg),
-                None => ck.errors.push(ConfigError { loc: None, kind: ConfigErrorKind::Invalid(msg) }),
+                None => ck.errors.push(ConfigError {
+                    loc: None,
+                    kind: ConfigErrorKind::Invalid(msg),
+                }),
             }
             // Keep a usable order for the remaining modules.
             order.extend(members.iter().copied().filter(|m| !done[*m]));

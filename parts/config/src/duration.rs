@@ -9,9 +9,9 @@ pub fn parse_duration(text: &str) -> Result<Duration, String> {
         .find(|c: char| !(c.is_ascii_digit() || c == '.'))
         .unwrap_or(t.len());
     let (num, unit) = t.split_at(split);
-    let value: f64 = num
-        .parse()
-        .map_err(|_| format!("'{text}' is not a duration (write e.g. \"1ms\", \"0.1s\", \"100Hz\")"))?;
+    let value: f64 = num.parse().map_err(|_| {
+        format!("'{text}' is not a duration (write e.g. \"1ms\", \"0.1s\", \"100Hz\")")
+    })?;
     let seconds = match unit.trim() {
         "s" => value,
         "ms" => value * 1e-3,
@@ -20,7 +20,11 @@ pub fn parse_duration(text: &str) -> Result<Duration, String> {
         "Hz" | "hz" if value > 0.0 => 1.0 / value,
         "kHz" | "khz" if value > 0.0 => 1.0 / (value * 1e3),
         "" => return Err(format!("'{text}' has no unit (s, ms, us, ns, Hz, kHz)")),
-        u => return Err(format!("'{text}': unknown unit '{u}' (s, ms, us, ns, Hz, kHz)")),
+        u => {
+            return Err(format!(
+                "'{text}': unknown unit '{u}' (s, ms, us, ns, Hz, kHz)"
+            ));
+        }
     };
     if !seconds.is_finite() || !(0.0..=86_400.0).contains(&seconds) {
         return Err(format!("'{text}' is out of range"));

@@ -59,7 +59,10 @@ impl Host {
     pub fn listens_on_loopback(&self) -> bool {
         match self.listen.parse::<std::net::SocketAddr>() {
             Ok(a) => a.ip().is_loopback(),
-            Err(_) => self.listen.rsplit_once(':').is_some_and(|(h, _)| h == "localhost"),
+            Err(_) => self
+                .listen
+                .rsplit_once(':')
+                .is_some_and(|(h, _)| h == "localhost"),
         }
     }
 }

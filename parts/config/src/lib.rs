@@ -36,7 +36,11 @@ pub fn load(path: &Path, registry: &Registry) -> Result<System, ConfigErrors> {
 }
 
 /// Loads and checks a config through any loader (e.g. embedded files).
-pub fn load_with(loader: &dyn Loader, path: &Path, registry: &Registry) -> Result<System, ConfigErrors> {
+pub fn load_with(
+    loader: &dyn Loader,
+    path: &Path,
+    registry: &Registry,
+) -> Result<System, ConfigErrors> {
     let files = source::load_all(loader, path)?;
     check::check(&files, registry)
 }

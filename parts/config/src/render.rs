@@ -68,14 +68,22 @@ fn elements(sys: &System, c: &Connection) -> String {
         .map(|&(a, b)| {
             let an = f.elements.get(a).map_or("?", |e| e.name.as_str());
             let bn = t.elements.get(b).map_or("?", |e| e.name.as_str());
-            if an == bn { an.to_string() } else { format!("{an}->{bn}") }
+            if an == bn {
+                an.to_string()
+            } else {
+                format!("{an}->{bn}")
+            }
         })
         .collect::<Vec<_>>()
         .join(", ")
 }
 
 fn qualified(sys: &System, m: ModuleId) -> String {
-    let mut s: Vec<&str> = sys.group_path(sys.modules[m].group).iter().map(|g| sys.groups[*g].name.as_str()).collect();
+    let mut s: Vec<&str> = sys
+        .group_path(sys.modules[m].group)
+        .iter()
+        .map(|g| sys.groups[*g].name.as_str())
+        .collect();
     s.push(&sys.modules[m].name);
     s.join("/")
 }
@@ -84,8 +92,18 @@ fn text(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "system {}", sys.name);
     for (pi, p) in sys.parts.iter().enumerate() {
-        let host = p.host.as_deref().map(|h| format!(" on {h}")).unwrap_or_default();
-        let _ = writeln!(out, "  part {}{host} (restart {}){}", p.name, p.restart.as_str(), state(&p.name));
+        let host = p
+            .host
+            .as_deref()
+            .map(|h| format!(" on {h}"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "  part {}{host} (restart {}){}",
+            p.name,
+            p.restart.as_str(),
+            state(&p.name)
+        );
         for t in &p.threads {
             let _ = writeln!(out, "    thread {} cycle {}", t.name, trigger(t.trigger));
             for &m in &t.sense_order {
@@ -105,13 +123,29 @@ fn text(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     if !sys.blackboards.is_empty() {
         let _ = writeln!(out, "  blackboards");
         for b in &sys.blackboards {
-            let readers: Vec<String> = b.readers.iter().map(|(m, p)| format!("{}.{p}", sys.modules[*m].name)).collect();
-            let _ = writeln!(out, "    {} ({} bytes): {}.{} -> [{}]", b.name, b.size, sys.modules[b.writer.0].name, b.writer.1, readers.join(", "));
+            let readers: Vec<String> = b
+                .readers
+                .iter()
+                .map(|(m, p)| format!("{}.{p}", sys.modules[*m].name))
+                .collect();
+            let _ = writeln!(
+                out,
+                "    {} ({} bytes): {}.{} -> [{}]",
+                b.name,
+                b.size,
+                sys.modules[b.writer.0].name,
+                b.writer.1,
+                readers.join(", ")
+            );
         }
     }
     let _ = writeln!(out, "  edges");
     for c in &sys.connections {
-        let cross = if sys.is_cross_part(c) { " (between parts)" } else { "" };
+        let cross = if sys.is_cross_part(c) {
+            " (between parts)"
+        } else {
+            ""
+        };
         let delay = if c.delay { " (delayed)" } else { "" };
         let _ = writeln!(
             out,
@@ -127,12 +161,16 @@ fn text(sys: &System, state: &dyn Fn(&str) -> String) -> String {
 }
 
 fn id(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect()
+    s.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
 }
 
 /// Children of a group (or of the top level when `None`) within one part.
 fn nested(sys: &System, part: usize, parent: Option<GroupId>) -> (Vec<GroupId>, Vec<ModuleId>) {
-    let mods: Vec<ModuleId> = (0..sys.modules.len()).filter(|&m| sys.modules[m].part == part && sys.modules[m].group == parent).collect();
+    let mods: Vec<ModuleId> = (0..sys.modules.len())
+        .filter(|&m| sys.modules[m].part == part && sys.modules[m].group == parent)
+        .collect();
     let groups: Vec<GroupId> = (0..sys.groups.len())
         .filter(|&g| sys.groups[g].parent == parent && has_module_in(sys, part, g))
         .collect();
@@ -140,21 +178,46 @@ fn nested(sys: &System, part: usize, parent: Option<GroupId>) -> (Vec<GroupId>, 
 }
 
 fn has_module_in(sys: &System, part: usize, g: GroupId) -> bool {
-    sys.modules.iter().any(|m| m.part == part && sys.group_path(m.group).contains(&g))
+    sys.modules
+        .iter()
+        .any(|m| m.part == part && sys.group_path(m.group).contains(&g))
 }
 
 fn dot(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "digraph \"{}\" {{\n  compound=true;\n  node [shape=box, fontname=\"Helvetica\"];", sys.name);
+    let _ = writeln!(
+        out,
+        "digraph \"{}\" {{\n  compound=true;\n  node [shape=box, fontname=\"Helvetica\"];",
+        sys.name
+    );
     for (pi, p) in sys.parts.iter().enumerate() {
-        let cycles: Vec<String> = p.threads.iter().map(|t| format!("{} {}", t.name, trigger(t.trigger))).collect();
-        let _ = writeln!(out, "  subgraph cluster_part_{} {{\n    label=\"part {} ({}){}\";\n    style=rounded;", id(&p.name), p.name, cycles.join(", "), state(&p.name));
+        let cycles: Vec<String> = p
+            .threads
+            .iter()
+            .map(|t| format!("{} {}", t.name, trigger(t.trigger)))
+            .collect();
+        let _ = writeln!(
+            out,
+            "  subgraph cluster_part_{} {{\n    label=\"part {} ({}){}\";\n    style=rounded;",
+            id(&p.name),
+            p.name,
+            cycles.join(", "),
+            state(&p.name)
+        );
         dot_level(sys, pi, None, 2, &mut out);
         let _ = writeln!(out, "  }}");
     }
     for c in &sys.connections {
-        let color = if c.from_kind == mca_core::EdgeKind::SensorOut { "blue" } else { "red" };
-        let style = if sys.is_cross_part(c) { ", style=bold" } else { "" };
+        let color = if c.from_kind == mca_core::EdgeKind::SensorOut {
+            "blue"
+        } else {
+            "red"
+        };
+        let style = if sys.is_cross_part(c) {
+            ", style=bold"
+        } else {
+            ""
+        };
         let _ = writeln!(
             out,
             "  {} -> {} [label=\"{}\", color={color}{style}];",
@@ -164,10 +227,27 @@ fn dot(sys: &System, state: &dyn Fn(&str) -> String) -> String {
         );
     }
     for b in &sys.blackboards {
-        let _ = writeln!(out, "  bb_{} [shape=cylinder, label=\"blackboard {}\\n{} bytes\"];", id(&b.name), b.name, b.size);
-        let _ = writeln!(out, "  {} -> bb_{} [style=dashed, label=\"{}\"];", id(&sys.modules[b.writer.0].name), id(&b.name), b.writer.1);
+        let _ = writeln!(
+            out,
+            "  bb_{} [shape=cylinder, label=\"blackboard {}\\n{} bytes\"];",
+            id(&b.name),
+            b.name,
+            b.size
+        );
+        let _ = writeln!(
+            out,
+            "  {} -> bb_{} [style=dashed, label=\"{}\"];",
+            id(&sys.modules[b.writer.0].name),
+            id(&b.name),
+            b.writer.1
+        );
         for (m, p) in &b.readers {
-            let _ = writeln!(out, "  bb_{} -> {} [style=dashed, label=\"{p}\"];", id(&b.name), id(&sys.modules[*m].name));
+            let _ = writeln!(
+                out,
+                "  bb_{} -> {} [style=dashed, label=\"{p}\"];",
+                id(&b.name),
+                id(&sys.modules[*m].name)
+            );
         }
     }
     let _ = writeln!(out, "}}");
@@ -179,10 +259,22 @@ fn dot_level(sys: &System, part: usize, parent: Option<GroupId>, depth: usize, o
     let (groups, mods) = nested(sys, part, parent);
     for m in mods {
         let mi = &sys.modules[m];
-        let _ = writeln!(out, "{pad}{} [label=\"{}\\n{}\"];", id(&mi.name), mi.name, mi.type_name);
+        let _ = writeln!(
+            out,
+            "{pad}{} [label=\"{}\\n{}\"];",
+            id(&mi.name),
+            mi.name,
+            mi.type_name
+        );
     }
     for g in groups {
-        let _ = writeln!(out, "{pad}subgraph cluster_group_{}_{} {{\n{pad}  label=\"group {}\";\n{pad}  style=dashed;", id(&sys.parts[part].name), id(&sys.groups[g].name), sys.groups[g].name);
+        let _ = writeln!(
+            out,
+            "{pad}subgraph cluster_group_{}_{} {{\n{pad}  label=\"group {}\";\n{pad}  style=dashed;",
+            id(&sys.parts[part].name),
+            id(&sys.groups[g].name),
+            sys.groups[g].name
+        );
         dot_level(sys, part, Some(g), depth + 1, out);
         let _ = writeln!(out, "{pad}}}");
     }
@@ -191,7 +283,13 @@ fn dot_level(sys: &System, part: usize, parent: Option<GroupId>, depth: usize, o
 fn mermaid(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     let mut out = String::from("flowchart BT\n");
     for (pi, p) in sys.parts.iter().enumerate() {
-        let _ = writeln!(out, "  subgraph part_{}[\"part {}{}\"]", id(&p.name), p.name, state(&p.name));
+        let _ = writeln!(
+            out,
+            "  subgraph part_{}[\"part {}{}\"]",
+            id(&p.name),
+            p.name,
+            state(&p.name)
+        );
         mermaid_level(sys, pi, None, 2, &mut out);
         let _ = writeln!(out, "  end");
     }
@@ -207,23 +305,52 @@ fn mermaid(sys: &System, state: &dyn Fn(&str) -> String) -> String {
     }
     for b in &sys.blackboards {
         let _ = writeln!(out, "  bb_{}[(\"blackboard {}\")]", id(&b.name), b.name);
-        let _ = writeln!(out, "  {} -.->|{}| bb_{}", id(&sys.modules[b.writer.0].name), b.writer.1, id(&b.name));
+        let _ = writeln!(
+            out,
+            "  {} -.->|{}| bb_{}",
+            id(&sys.modules[b.writer.0].name),
+            b.writer.1,
+            id(&b.name)
+        );
         for (m, p) in &b.readers {
-            let _ = writeln!(out, "  bb_{} -.->|{p}| {}", id(&b.name), id(&sys.modules[*m].name));
+            let _ = writeln!(
+                out,
+                "  bb_{} -.->|{p}| {}",
+                id(&b.name),
+                id(&sys.modules[*m].name)
+            );
         }
     }
     out
 }
 
-fn mermaid_level(sys: &System, part: usize, parent: Option<GroupId>, depth: usize, out: &mut String) {
+fn mermaid_level(
+    sys: &System,
+    part: usize,
+    parent: Option<GroupId>,
+    depth: usize,
+    out: &mut String,
+) {
     let pad = "  ".repeat(depth);
     let (groups, mods) = nested(sys, part, parent);
     for m in mods {
         let mi = &sys.modules[m];
-        let _ = writeln!(out, "{pad}{}[\"{}<br/>{}\"]", id(&mi.name), mi.name, mi.type_name);
+        let _ = writeln!(
+            out,
+            "{pad}{}[\"{}<br/>{}\"]",
+            id(&mi.name),
+            mi.name,
+            mi.type_name
+        );
     }
     for g in groups {
-        let _ = writeln!(out, "{pad}subgraph group_{}_{}[\"group {}\"]", id(&sys.parts[part].name), id(&sys.groups[g].name), sys.groups[g].name);
+        let _ = writeln!(
+            out,
+            "{pad}subgraph group_{}_{}[\"group {}\"]",
+            id(&sys.parts[part].name),
+            id(&sys.groups[g].name),
+            sys.groups[g].name
+        );
         mermaid_level(sys, part, Some(g), depth + 1, out);
         let _ = writeln!(out, "{pad}end");
     }
@@ -305,7 +432,11 @@ pub fn json(sys: &System) -> JsonSystem {
                     .map(|t| JsonThread {
                         name: t.name.clone(),
                         cycle: trigger(t.trigger),
-                        modules: t.modules.iter().map(|m| sys.modules[*m].name.clone()).collect(),
+                        modules: t
+                            .modules
+                            .iter()
+                            .map(|m| sys.modules[*m].name.clone())
+                            .collect(),
                     })
                     .collect(),
             })
@@ -344,7 +475,11 @@ pub fn json(sys: &System) -> JsonSystem {
                 name: b.name.clone(),
                 size: b.size,
                 writer: format!("{}.{}", sys.modules[b.writer.0].name, b.writer.1),
-                readers: b.readers.iter().map(|(m, p)| format!("{}.{p}", sys.modules[*m].name)).collect(),
+                readers: b
+                    .readers
+                    .iter()
+                    .map(|(m, p)| format!("{}.{p}", sys.modules[*m].name))
+                    .collect(),
             })
             .collect(),
         edges: sys
@@ -361,8 +496,14 @@ pub fn json(sys: &System) -> JsonSystem {
                         .iter()
                         .map(|&(a, b)| {
                             (
-                                f.elements.get(a).map(|e| e.name.clone()).unwrap_or_default(),
-                                t.elements.get(b).map(|e| e.name.clone()).unwrap_or_default(),
+                                f.elements
+                                    .get(a)
+                                    .map(|e| e.name.clone())
+                                    .unwrap_or_default(),
+                                t.elements
+                                    .get(b)
+                                    .map(|e| e.name.clone())
+                                    .unwrap_or_default(),
                             )
                         })
                         .collect(),

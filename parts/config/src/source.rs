@@ -106,7 +106,10 @@ fn load_rec(
     })?;
     let source = Source::new(norm.clone(), &text);
     let raw: RawFile = toml::from_str(&text).map_err(|e| ConfigError {
-        loc: Some(e.span().map_or_else(|| source.loc(0), |s| source.loc(s.start))),
+        loc: Some(
+            e.span()
+                .map_or_else(|| source.loc(0), |s| source.loc(s.start)),
+        ),
         kind: ConfigErrorKind::Syntax(e.message().trim().to_string()),
     })?;
     let dir = norm.parent().map(Path::to_path_buf).unwrap_or_default();

@@ -25,11 +25,16 @@ part = "b"
 "#;
 
 fn errors(extra: &str) -> ConfigErrors {
-    load_str("t.toml", &format!("{BASE}{extra}"), &registry()).expect_err("config should be refused")
+    load_str("t.toml", &format!("{BASE}{extra}"), &registry())
+        .expect_err("config should be refused")
 }
 
 fn line_of(text: &str, needle: &str) -> usize {
-    format!("{BASE}{text}").lines().position(|l| l.contains(needle)).map(|i| i + 1).unwrap_or(0)
+    format!("{BASE}{text}")
+        .lines()
+        .position(|l| l.contains(needle))
+        .map(|i| i + 1)
+        .unwrap_or(0)
 }
 
 #[test]
@@ -51,27 +56,52 @@ fn unknown_module_type_names_line_and_suggests() {
     let extra = "[modules.x]\ntype = \"demo.plnt\"\npart = \"a\"\n";
     let e = errors(extra);
     let msg = e.to_string();
-    assert!(msg.contains(&format!("t.toml:{}:", line_of(extra, "demo.plnt"))), "{msg}");
-    assert!(msg.contains("unknown module type 'demo.plnt' (did you mean demo.plant?)"), "{msg}");
+    assert!(
+        msg.contains(&format!("t.toml:{}:", line_of(extra, "demo.plnt"))),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("unknown module type 'demo.plnt' (did you mean demo.plant?)"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn unknown_edge_and_element() {
     let extra = "[[edges]]\nfrom = \"plant.sensor_outt\"\nto = \"pid.sensor_in\"\n[[edges]]\nfrom = \"plant.sensor_out.positon\"\nto = \"pid.sensor_in.position\"\n";
     let msg = errors(extra).to_string();
-    assert!(msg.contains("unknown edge 'sensor_outt' (did you mean sensor_out?)"), "{msg}");
-    assert!(msg.contains("unknown element 'plant.sensor_out.positon' (did you mean plant.sensor_out.position?)"), "{msg}");
-    assert!(msg.contains(&format!("t.toml:{}:", line_of(extra, "positon"))), "{msg}");
+    assert!(
+        msg.contains("unknown edge 'sensor_outt' (did you mean sensor_out?)"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(
+            "unknown element 'plant.sensor_out.positon' (did you mean plant.sensor_out.position?)"
+        ),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("t.toml:{}:", line_of(extra, "positon"))),
+        "{msg}"
+    );
 }
 
 #[test]
 fn width_mismatch() {
     let extra = "[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"pid.control_in\"\n";
     let msg = errors(extra).to_string();
-    assert!(msg.contains("a sensor_out can only feed a sensor_in"), "{msg}");
+    assert!(
+        msg.contains("a sensor_out can only feed a sensor_in"),
+        "{msg}"
+    );
     let extra = "[[edges]]\nfrom = \"plant.sensor_out.position\"\nto = \"pid.sensor_in\"\n";
     let msg = errors(extra).to_string();
-    assert!(msg.contains("width mismatch: 'plant.sensor_out.position' has 1 elements, 'pid.sensor_in' has 2"), "{msg}");
+    assert!(
+        msg.contains(
+            "width mismatch: 'plant.sensor_out.position' has 1 elements, 'pid.sensor_in' has 2"
+        ),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -88,7 +118,10 @@ fn part_or_thread_without_cycle_time() {
     let msg = errors("[parts.c]\n").to_string();
     assert!(msg.contains("part 'c' has no threads"), "{msg}");
     let msg = errors("[parts.c.threads.t]\npriority = 10\n").to_string();
-    assert!(msg.contains("thread 't' of part 'c' has no cycle time"), "{msg}");
+    assert!(
+        msg.contains("thread 't' of part 'c' has no cycle time"),
+        "{msg}"
+    );
     let msg = errors("[parts.c.threads.t]\ncycle = \"fast\"\n").to_string();
     assert!(msg.contains("'fast' is not a duration"), "{msg}");
 }
@@ -116,7 +149,9 @@ to = "p1.control_in"
     assert!(load_str("t.toml", text, &r).is_ok());
     // ping <-> echo in one thread: sensor edge echo -> ping and control edge ping -> echo are
     // different passes, so no loop. A sensor loop between two plants would be one.
-    let looped = format!("{text}[[edges]]\nfrom = \"p1.sensor_out\"\nto = \"q.sensor_in\"\n[[edges]]\nfrom = \"q.control_out\"\nto = \"p2.control_in\"\n");
+    let looped = format!(
+        "{text}[[edges]]\nfrom = \"p1.sensor_out\"\nto = \"q.sensor_in\"\n[[edges]]\nfrom = \"q.control_out\"\nto = \"p2.control_in\"\n"
+    );
     assert!(load_str("t.toml", &looped, &r).is_ok());
     let pid_loop = r#"[system]
 name = "t"
@@ -136,8 +171,15 @@ from = "c2.sensor_out"
 to = "c1.sensor_in"
 "#;
     let msg = load_str("t.toml", pid_loop, &r).unwrap_err().to_string();
-    assert!(msg.contains("a loop of sensor_out edges inside one thread with no delay"), "{msg}");
-    let fixed = pid_loop.replacen("to = \"c1.sensor_in\"", "to = \"c1.sensor_in\"\ndelay = true", 1);
+    assert!(
+        msg.contains("a loop of sensor_out edges inside one thread with no delay"),
+        "{msg}"
+    );
+    let fixed = pid_loop.replacen(
+        "to = \"c1.sensor_in\"",
+        "to = \"c1.sensor_in\"\ndelay = true",
+        1,
+    );
     let sys = load_str("t.toml", &fixed, &r).unwrap();
     assert_eq!(sys.parts[0].threads[0].sense_order, vec![0, 1]);
 }
@@ -145,16 +187,34 @@ to = "c1.sensor_in"
 #[test]
 fn input_driven_twice() {
     let msg = errors("[modules.plant2]\ntype = \"demo.plant\"\npart = \"a\"\n[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"pid.sensor_in\"\n[[edges]]\nfrom = \"plant2.sensor_out\"\nto = \"pid.sensor_in\"\n").to_string();
-    assert!(msg.contains("pid.sensor_in.position is driven twice"), "{msg}");
+    assert!(
+        msg.contains("pid.sensor_in.position is driven twice"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn unknown_fields_and_bad_params() {
     let msg = errors("[modules.x]\ntype = \"demo.plant\"\npart = \"a\"\nspeed = 3\n").to_string();
     assert!(msg.contains("unknown field `speed`"), "{msg}");
-    let msg = load_str("t.toml", &BASE.replace("part = \"b\"", "part = \"b\"\nparams = { kp = -1.0 }"), &registry()).unwrap_err().to_string();
-    assert!(msg.contains("parameter 'kp' = -1 is outside [0, 10000]"), "{msg}");
-    let msg = load_str("t.toml", &BASE.replace("part = \"b\"", "part = \"b\"\nparams = { kq = 1.0 }"), &registry()).unwrap_err().to_string();
+    let msg = load_str(
+        "t.toml",
+        &BASE.replace("part = \"b\"", "part = \"b\"\nparams = { kp = -1.0 }"),
+        &registry(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        msg.contains("parameter 'kp' = -1 is outside [0, 10000]"),
+        "{msg}"
+    );
+    let msg = load_str(
+        "t.toml",
+        &BASE.replace("part = \"b\"", "part = \"b\"\nparams = { kq = 1.0 }"),
+        &registry(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(msg.contains("unknown parameter 'kq'"), "{msg}");
 }
 
@@ -163,14 +223,25 @@ fn groups_expose_child_elements() {
     let extra = "[groups.axis]\n[groups.axis.sensor_out]\nposition = \"plant.sensor_out.position\"\n[groups.axis.control_in]\nforce = \"plant.control_in.force\"\n[[edges]]\nfrom = \"axis.sensor_out.position\"\nto = \"pid.sensor_in.position\"\n[[edges]]\nfrom = \"pid.control_out\"\nto = \"axis.control_in\"\n";
     let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).unwrap();
     assert_eq!(sys.connections.len(), 2);
-    assert_eq!(sys.connections[1].to_module, sys.module_by_name("plant").unwrap());
-    let bad = extra.replace("plant.sensor_out.position\"\n[groups", "plant.sensor_out.nothing\"\n[groups");
+    assert_eq!(
+        sys.connections[1].to_module,
+        sys.module_by_name("plant").unwrap()
+    );
+    let bad = extra.replace(
+        "plant.sensor_out.position\"\n[groups",
+        "plant.sensor_out.nothing\"\n[groups",
+    );
     let msg = errors(&bad).to_string();
-    assert!(msg.contains("unknown element 'plant.sensor_out.nothing'"), "{msg}");
+    assert!(
+        msg.contains("unknown element 'plant.sensor_out.nothing'"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn every_error_is_reported_not_only_the_first() {
-    let e = errors("[modules.x]\ntype = \"nope\"\npart = \"a\"\n[modules.y]\ntype = \"demo.pid\"\npart = \"zz\"\n");
+    let e = errors(
+        "[modules.x]\ntype = \"nope\"\npart = \"a\"\n[modules.y]\ntype = \"demo.pid\"\npart = \"zz\"\n",
+    );
     assert_eq!(e.0.len(), 2, "{e}");
 }

@@ -6,9 +6,9 @@
 //! the module's own thread, so nothing is touched concurrently with a cycle.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Sender};
-use std::sync::Arc;
 use std::time::Duration;
 
 use mca_config::System;
@@ -29,13 +29,23 @@ pub enum AdminRequest {
     /// The whole configured system as JSON (`mca_config::render::json`).
     Graph,
     /// The system drawn in a format (text, dot, json, mermaid) with the given live part states.
-    Render { format: String, states: BTreeMap<String, String> },
+    Render {
+        format: String,
+        states: BTreeMap<String, String>,
+    },
     /// Current values of a module's edges (or one edge), with element names and staleness.
-    Values { module: String, edge: Option<String> },
+    Values {
+        module: String,
+        edge: Option<String>,
+    },
     /// A module's parameters with values, defaults, ranges and docs.
     Params { module: String },
     /// Change a parameter at run time.
-    SetParam { module: String, name: String, value: String },
+    SetParam {
+        module: String,
+        name: String,
+        value: String,
+    },
     /// Timing of every thread.
     Stats,
     /// A text request to a module (`Module::request`).
@@ -54,10 +64,18 @@ pub struct AdminResponse {
 
 impl AdminResponse {
     fn ok(data: Value) -> AdminResponse {
-        AdminResponse { ok: true, error: None, data }
+        AdminResponse {
+            ok: true,
+            error: None,
+            data,
+        }
     }
     fn err(msg: impl Into<String>) -> AdminResponse {
-        AdminResponse { ok: false, error: Some(msg.into()), data: Value::Null }
+        AdminResponse {
+            ok: false,
+            error: Some(msg.into()),
+            data: Value::Null,
+        }
     }
 }
 
@@ -80,7 +98,11 @@ impl PartView {
         self.module_thread.get(module).copied().ok_or_else(|| {
             let known: Vec<&str> = self.module_thread.keys().map(String::as_str).collect();
             let near = mca_core::near_names(module, known.iter().copied());
-            let hint = if near.is_empty() { String::new() } else { format!(" (did you mean {}?)", near.join(" or ")) };
+            let hint = if near.is_empty() {
+                String::new()
+            } else {
+                format!(" (did you mean {}?)", near.join(" or "))
+            };
             format!("no module '{module}' in part '{}'{hint}", self.part)
         })
     }
@@ -89,21 +111,38 @@ impl PartView {
     pub fn handle(&self, req: AdminRequest) -> AdminResponse {
         match req {
             AdminRequest::Info => AdminResponse::ok(self.info()),
-            AdminRequest::Graph => AdminResponse::ok(serde_json::to_value(mca_config::render::json(&self.system)).unwrap_or(Value::Null)),
-            AdminRequest::Render { format, states } => match mca_config::render::Format::parse(&format) {
-                Some(f) => AdminResponse::ok(json!(mca_config::render::render_live(&self.system, f, &states))),
-                None => AdminResponse::err(format!("unknown format '{format}' (text, dot, json, mermaid)")),
-            },
+            AdminRequest::Graph => AdminResponse::ok(
+                serde_json::to_value(mca_config::render::json(&self.system)).unwrap_or(Value::Null),
+            ),
+            AdminRequest::Render { format, states } => {
+                match mca_config::render::Format::parse(&format) {
+                    Some(f) => AdminResponse::ok(json!(mca_config::render::render_live(
+                        &self.system,
+                        f,
+                        &states
+                    ))),
+                    None => AdminResponse::err(format!(
+                        "unknown format '{format}' (text, dot, json, mermaid)"
+                    )),
+                }
+            }
             AdminRequest::Values { module, edge } => self.values(&module, edge.as_deref()),
             AdminRequest::Params { module } => self.params(&module),
-            AdminRequest::SetParam { module, name, value } => self.set_param(module, name, value),
+            AdminRequest::SetParam {
+                module,
+                name,
+                value,
+            } => self.set_param(module, name, value),
             AdminRequest::Stats => AdminResponse::ok(json!(self.stats())),
             AdminRequest::Request { module, text } => self.request(module, text),
         }
     }
 
     fn stats(&self) -> Vec<crate::StatsSummary> {
-        self.threads.iter().filter_map(|t| t.stats.lock().ok().map(|s| s.summary())).collect()
+        self.threads
+            .iter()
+            .filter_map(|t| t.stats.lock().ok().map(|s| s.summary()))
+            .collect()
     }
 
     fn info(&self) -> Value {
@@ -136,8 +175,14 @@ impl PartView {
 
     fn snapshot(&self, module: &str) -> Result<crate::thread::ModuleSnapshot, String> {
         let t = self.thread_of(module)?;
-        let snap = self.threads[t].snapshot.lock().map_err(|_| "snapshot unavailable".to_string())?;
-        snap.iter().find(|s| s.name == module).cloned().ok_or_else(|| format!("module '{module}' has not run a cycle yet"))
+        let snap = self.threads[t]
+            .snapshot
+            .lock()
+            .map_err(|_| "snapshot unavailable".to_string())?;
+        snap.iter()
+            .find(|s| s.name == module)
+            .cloned()
+            .ok_or_else(|| format!("module '{module}' has not run a cycle yet"))
     }
 
     fn values(&self, module: &str, edge: Option<&str>) -> AdminResponse {
@@ -145,13 +190,19 @@ impl PartView {
             Ok(s) => s,
             Err(e) => return AdminResponse::err(e),
         };
-        let Some(mid) = self.system.module_by_name(module) else { return AdminResponse::err(format!("no module '{module}'")) };
+        let Some(mid) = self.system.module_by_name(module) else {
+            return AdminResponse::err(format!("no module '{module}'"));
+        };
         let iface = &self.system.modules[mid].interface;
         let kinds: Vec<EdgeKind> = match edge {
             None => EdgeKind::ALL.to_vec(),
             Some(e) => match EdgeKind::parse(e) {
                 Some(k) => vec![k],
-                None => return AdminResponse::err(format!("unknown edge '{e}' (control_in, control_out, sensor_in, sensor_out)")),
+                None => {
+                    return AdminResponse::err(format!(
+                        "unknown edge '{e}' (control_in, control_out, sensor_in, sensor_out)"
+                    ));
+                }
             },
         };
         let mut out = serde_json::Map::new();
@@ -164,7 +215,8 @@ impl PartView {
                 .iter()
                 .enumerate()
                 .map(|(i, e)| {
-                    let mut o = json!({ "name": e.name, "value": vals.get(i).copied().unwrap_or(0.0) });
+                    let mut o =
+                        json!({ "name": e.name, "value": vals.get(i).copied().unwrap_or(0.0) });
                     if let Some(u) = &e.unit {
                         o["unit"] = json!(u);
                     }
@@ -198,16 +250,28 @@ impl PartView {
         }
     }
 
-    fn forward<T>(&self, module: &str, make: impl FnOnce(Sender<Result<T, String>>) -> ThreadCommand) -> Result<T, String> {
+    fn forward<T>(
+        &self,
+        module: &str,
+        make: impl FnOnce(Sender<Result<T, String>>) -> ThreadCommand,
+    ) -> Result<T, String> {
         let t = self.thread_of(module)?;
         let (tx, rx) = mpsc::channel();
-        self.commands[t].send(make(tx)).map_err(|_| "the module's thread has stopped".to_string())?;
-        rx.recv_timeout(COMMAND_TIMEOUT).map_err(|_| "the module's thread did not answer".to_string())?
+        self.commands[t]
+            .send(make(tx))
+            .map_err(|_| "the module's thread has stopped".to_string())?;
+        rx.recv_timeout(COMMAND_TIMEOUT)
+            .map_err(|_| "the module's thread did not answer".to_string())?
     }
 
     fn set_param(&self, module: String, name: String, value: String) -> AdminResponse {
         let m = module.clone();
-        match self.forward(&m, |reply| ThreadCommand::SetParam { module, name, value, reply }) {
+        match self.forward(&m, |reply| ThreadCommand::SetParam {
+            module,
+            name,
+            value,
+            reply,
+        }) {
             Ok(v) => AdminResponse::ok(json!({ "value": v })),
             Err(e) => AdminResponse::err(e),
         }
@@ -215,7 +279,11 @@ impl PartView {
 
     fn request(&self, module: String, text: String) -> AdminResponse {
         let m = module.clone();
-        match self.forward(&m, |reply| ThreadCommand::Request { module, text, reply }) {
+        match self.forward(&m, |reply| ThreadCommand::Request {
+            module,
+            text,
+            reply,
+        }) {
             Ok(answer) => AdminResponse::ok(json!({ "answer": answer })),
             Err(e) => AdminResponse::err(e),
         }

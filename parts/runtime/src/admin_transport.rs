@@ -11,7 +11,11 @@ use crate::transport::{Transport, TransportError};
 type Bytes = [u8];
 
 fn err(what: &'static str, service: &str, e: impl core::fmt::Debug) -> TransportError {
-    TransportError::Setup { what, service: service.to_string(), detail: format!("{e:?}") }
+    TransportError::Setup {
+        what,
+        service: service.to_string(),
+        detail: format!("{e:?}"),
+    }
 }
 
 /// The admin service name of a part.
@@ -29,7 +33,16 @@ const INITIAL: usize = 64 * 1024;
 fn open(
     node: &Node<ipc::Service>,
     name: &str,
-) -> Result<iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, Bytes, (), Bytes, ()>, TransportError> {
+) -> Result<
+    iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Bytes,
+        (),
+        Bytes,
+        (),
+    >,
+    TransportError,
+> {
     let sn = ServiceName::new(name).map_err(|e| err("service name", name, e))?;
     node.service_builder(&sn)
         .request_response::<Bytes, Bytes>()
@@ -55,7 +68,11 @@ impl AdminServer {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| err("server", &name, e))?;
-        Ok(AdminServer { _node: node, server, name })
+        Ok(AdminServer {
+            _node: node,
+            server,
+            name,
+        })
     }
 
     /// Handles every waiting request with `handle`; returns how many were answered.
@@ -68,8 +85,12 @@ impl AdminServer {
                 Err(e) => return Err(err("receive", &self.name, e)),
             };
             let answer = handle(req.payload());
-            let resp = req.loan_slice_uninit(answer.len()).map_err(|e| err("loan", &self.name, e))?;
-            resp.write_from_slice(&answer).send().map_err(|e| err("send", &self.name, e))?;
+            let resp = req
+                .loan_slice_uninit(answer.len())
+                .map_err(|e| err("loan", &self.name, e))?;
+            resp.write_from_slice(&answer)
+                .send()
+                .map_err(|e| err("send", &self.name, e))?;
             n += 1;
         }
     }
@@ -88,11 +109,20 @@ pub struct AdminClient {
 impl AdminClient {
     pub fn new(t: &Transport) -> Result<AdminClient, TransportError> {
         let node = t.raw_node(&format!("admin-client-{}", std::process::id()))?;
-        Ok(AdminClient { node, prefix: t.prefix().to_string(), clients: Default::default() })
+        Ok(AdminClient {
+            node,
+            prefix: t.prefix().to_string(),
+            clients: Default::default(),
+        })
     }
 
     /// Sends `request` to `part` and waits up to `timeout` for the answer.
-    pub fn call(&self, part: &str, request: &[u8], timeout: Duration) -> Result<Vec<u8>, TransportError> {
+    pub fn call(
+        &self,
+        part: &str,
+        request: &[u8],
+        timeout: Duration,
+    ) -> Result<Vec<u8>, TransportError> {
         let name = admin_service(&self.prefix, part);
         let cached = self.clients.borrow().get(part).cloned();
         let client = match cached {
@@ -105,7 +135,9 @@ impl AdminClient {
                     .create()
                     .map_err(|e| err("client", &name, e))?;
                 let c = std::rc::Rc::new(c);
-                self.clients.borrow_mut().insert(part.to_string(), c.clone());
+                self.clients
+                    .borrow_mut()
+                    .insert(part.to_string(), c.clone());
                 c
             }
         };
@@ -117,18 +149,32 @@ impl AdminClient {
         result
     }
 
-    fn exchange(&self, client: &ClientPort, name: &str, request: &[u8], timeout: Duration) -> Result<Vec<u8>, TransportError> {
+    fn exchange(
+        &self,
+        client: &ClientPort,
+        name: &str,
+        request: &[u8],
+        timeout: Duration,
+    ) -> Result<Vec<u8>, TransportError> {
         let name = name.to_string();
         let started = Instant::now();
         let pending = loop {
-            let req = client.loan_slice_uninit(request.len()).map_err(|e| err("loan", &name, e))?;
-            let pending = req.write_from_slice(request).send().map_err(|e| err("send", &name, e))?;
+            let req = client
+                .loan_slice_uninit(request.len())
+                .map_err(|e| err("loan", &name, e))?;
+            let pending = req
+                .write_from_slice(request)
+                .send()
+                .map_err(|e| err("send", &name, e))?;
             // The server may not have connected to our fresh client yet: wait for it briefly.
             if pending.number_of_server_connections() > 0 {
                 break pending;
             }
             if started.elapsed() > timeout {
-                return Err(TransportError::Receive { service: name, detail: "no server (part not running?)".into() });
+                return Err(TransportError::Receive {
+                    service: name,
+                    detail: "no server (part not running?)".into(),
+                });
             }
             std::thread::sleep(Duration::from_millis(5));
         };
@@ -139,6 +185,9 @@ impl AdminClient {
                 Err(e) => return Err(err("receive", &name, e)),
             }
         }
-        Err(TransportError::Receive { service: name, detail: format!("no answer within {} ms", timeout.as_millis()) })
+        Err(TransportError::Receive {
+            service: name,
+            detail: format!("no answer within {} ms", timeout.as_millis()),
+        })
     }
 }

@@ -8,7 +8,10 @@
 /// CLOCK_MONOTONIC now, in nanoseconds. One clock for every process of the host.
 #[inline]
 pub fn mono_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
     unsafe {
         libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
@@ -28,7 +31,12 @@ pub fn sleep_until(deadline_ns: u64, spin_ns: u64) -> u64 {
         };
         // SAFETY: plain syscall with a valid timespec; an EINTR wake-up is fine: we spin after.
         unsafe {
-            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut());
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            );
         }
     }
     loop {
@@ -50,10 +58,16 @@ pub fn set_low_timer_slack() {
 
 /// Puts the calling thread under SCHED_FIFO at `priority`. Fails without CAP_SYS_NICE.
 pub fn set_fifo_priority(priority: i32) -> Result<(), String> {
-    let param = libc::sched_param { sched_priority: priority };
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid sched_param.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error().to_string())
+    }
 }
 
 /// Pins the calling thread to one CPU.
@@ -66,6 +80,10 @@ pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         libc::CPU_SET(cpu, &mut set);
         let rc = libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-        if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+        if rc == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error().to_string())
+        }
     }
 }

@@ -89,7 +89,9 @@ pub fn run_part(
     opts: &RunOptions,
     on_start: impl FnOnce(&PartHandle),
 ) -> Result<PartReport, RuntimeError> {
-    let part: PartId = sys.part_by_name(part_name).ok_or_else(|| RuntimeError::UnknownPart(part_name.to_string()))?;
+    let part: PartId = sys
+        .part_by_name(part_name)
+        .ok_or_else(|| RuntimeError::UnknownPart(part_name.to_string()))?;
     let transport = Transport::new(&opts.prefix)?;
     // Resources of parts that died before (a crash, SIGKILL) would block our services.
     let cleaned = transport.cleanup_dead();
@@ -98,12 +100,23 @@ pub fn run_part(
     }
 
     let mut instances = BTreeMap::new();
-    for (id, m) in sys.modules.iter().enumerate().filter(|(_, m)| m.part == part) {
-        let mut module = registry.build(&m.type_name, &m.params).map_err(|e| RuntimeError::Build {
+    for (id, m) in sys
+        .modules
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.part == part)
+    {
+        let mut module =
+            registry
+                .build(&m.type_name, &m.params)
+                .map_err(|e| RuntimeError::Build {
+                    module: m.name.clone(),
+                    detail: e.to_string(),
+                })?;
+        module.init().map_err(|e| RuntimeError::Init {
             module: m.name.clone(),
             detail: e.to_string(),
         })?;
-        module.init().map_err(|e| RuntimeError::Init { module: m.name.clone(), detail: e.to_string() })?;
         instances.insert(id, module);
     }
     let plans = wiring::plan_part(sys, part, &opts.prefix, instances);
@@ -127,14 +140,27 @@ pub fn run_part(
         let (tx, rx) = mpsc::channel();
         senders.push(tx);
         shared_all.push(shared.clone());
-        let (stop, failed, transport, ready) = (opts.stop.clone(), failed.clone(), transport.clone(), ready_tx.clone());
+        let (stop, failed, transport, ready) = (
+            opts.stop.clone(),
+            failed.clone(),
+            transport.clone(),
+            ready_tx.clone(),
+        );
         let name = format!("{}/{}", plan.part, plan.name);
         let h = std::thread::Builder::new()
             .name(name.clone())
             .spawn(move || {
                 let span = tracing::info_span!("thread", name = %plan.name);
                 let _g = span.enter();
-                match thread::ThreadRunner::new(plan, &transport, shared, stop.clone(), failed.clone(), rx, t0) {
+                match thread::ThreadRunner::new(
+                    plan,
+                    &transport,
+                    shared,
+                    stop.clone(),
+                    failed.clone(),
+                    rx,
+                    t0,
+                ) {
                     Ok((runner, _node)) => {
                         let _ = ready.send(Ok(()));
                         Some(runner.run())
@@ -147,7 +173,10 @@ pub fn run_part(
                     }
                 }
             })
-            .map_err(|e| RuntimeError::Thread { thread: name, detail: e.to_string() })?;
+            .map_err(|e| RuntimeError::Thread {
+                thread: name,
+                detail: e.to_string(),
+            })?;
         handles.push(h);
     }
     drop(ready_tx);
@@ -165,7 +194,12 @@ pub fn run_part(
             }
         }
     }
-    let handle = PartHandle { name: part_name.to_string(), threads: shared_all, commands: senders, module_thread };
+    let handle = PartHandle {
+        name: part_name.to_string(),
+        threads: shared_all,
+        commands: senders,
+        module_thread,
+    };
     let mut admin = None;
     if setup_error.is_none() {
         let view = admin::PartView {
@@ -203,7 +237,14 @@ pub fn run_part(
         }
     }
     if let Some(e) = setup_error {
-        return Err(RuntimeError::Transport(TransportError::Setup { what: "thread ports", service: part_name.to_string(), detail: e }));
+        return Err(RuntimeError::Transport(TransportError::Setup {
+            what: "thread ports",
+            service: part_name.to_string(),
+            detail: e,
+        }));
     }
-    Ok(PartReport { threads, failed: failed.load(Ordering::SeqCst) })
+    Ok(PartReport {
+        threads,
+        failed: failed.load(Ordering::SeqCst),
+    })
 }

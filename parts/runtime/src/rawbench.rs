@@ -11,15 +11,26 @@ use iceoryx2::prelude::*;
 use crate::transport::{Transport, TransportError};
 
 fn err(what: &'static str, e: impl core::fmt::Debug) -> TransportError {
-    TransportError::Setup { what, service: "raw bench".into(), detail: format!("{e:?}") }
+    TransportError::Setup {
+        what,
+        service: "raw bench".into(),
+        detail: format!("{e:?}"),
+    }
 }
 
 type Pub = iceoryx2::port::publisher::Publisher<ipc::Service, [f64], ()>;
 type Sub = iceoryx2::port::subscriber::Subscriber<ipc::Service, [f64], ()>;
 
-fn ports(t: &Transport, node_name: &str, send: &str, recv: &str, width: usize) -> Result<(Node<ipc::Service>, Pub, Sub), TransportError> {
+fn ports(
+    t: &Transport,
+    node_name: &str,
+    send: &str,
+    recv: &str,
+    width: usize,
+) -> Result<(Node<ipc::Service>, Pub, Sub), TransportError> {
     let mut config = Config::default();
-    config.global.prefix = FileName::new(t.file_prefix().as_bytes()).map_err(|e| err("prefix", e))?;
+    config.global.prefix =
+        FileName::new(t.file_prefix().as_bytes()).map_err(|e| err("prefix", e))?;
     let node = NodeBuilder::new()
         .name(&NodeName::new(node_name).map_err(|e| err("node name", e))?)
         .config(&config)
@@ -38,21 +49,39 @@ fn ports(t: &Transport, node_name: &str, send: &str, recv: &str, width: usize) -
     };
     let s_send = open(send)?;
     let s_recv = open(recv)?;
-    let publisher = s_send.publisher_builder().initial_max_slice_len(width).create().map_err(|e| err("publisher", e))?;
-    let subscriber = s_recv.subscriber_builder().buffer_size(1).create().map_err(|e| err("subscriber", e))?;
+    let publisher = s_send
+        .publisher_builder()
+        .initial_max_slice_len(width)
+        .create()
+        .map_err(|e| err("publisher", e))?;
+    let subscriber = s_recv
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| err("subscriber", e))?;
     Ok((node, publisher, subscriber))
 }
 
 /// Answers every ping with a copy of its payload until `stop` is set.
 pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), TransportError> {
     let p = t.prefix().to_string();
-    let (_node, publisher, subscriber) = ports(t, "raw-echo", &format!("{p}/raw/pong"), &format!("{p}/raw/ping"), width)?;
+    let (_node, publisher, subscriber) = ports(
+        t,
+        "raw-echo",
+        &format!("{p}/raw/pong"),
+        &format!("{p}/raw/ping"),
+        width,
+    )?;
     let mut last_refresh = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         match subscriber.receive() {
             Ok(Some(s)) => {
-                let out = publisher.loan_slice_uninit(s.payload().len()).map_err(|e| err("loan", e))?;
-                out.write_from_slice(s.payload()).send().map_err(|e| err("send", e))?;
+                let out = publisher
+                    .loan_slice_uninit(s.payload().len())
+                    .map_err(|e| err("loan", e))?;
+                out.write_from_slice(s.payload())
+                    .send()
+                    .map_err(|e| err("send", e))?;
             }
             Ok(None) => std::hint::spin_loop(),
             Err(e) => return Err(err("receive", e)),
@@ -67,19 +96,36 @@ pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), Tr
 }
 
 /// Measures `rounds` round trips (after `warmup`), in ns. Gives up after `timeout`.
-pub fn raw_ping(t: &Transport, width: usize, warmup: usize, rounds: usize, timeout: Duration) -> Result<Vec<u64>, TransportError> {
+pub fn raw_ping(
+    t: &Transport,
+    width: usize,
+    warmup: usize,
+    rounds: usize,
+    timeout: Duration,
+) -> Result<Vec<u64>, TransportError> {
     let p = t.prefix().to_string();
-    let (_node, publisher, subscriber) = ports(t, "raw-ping", &format!("{p}/raw/ping"), &format!("{p}/raw/pong"), width)?;
+    let (_node, publisher, subscriber) = ports(
+        t,
+        "raw-ping",
+        &format!("{p}/raw/ping"),
+        &format!("{p}/raw/pong"),
+        width,
+    )?;
     let started = Instant::now();
     let mut rtts = Vec::with_capacity(rounds);
     let mut seq = 0u64;
     while rtts.len() < rounds {
         if started.elapsed() > timeout {
-            return Err(err("timeout", format!("{} of {rounds} round trips", rtts.len())));
+            return Err(err(
+                "timeout",
+                format!("{} of {rounds} round trips", rtts.len()),
+            ));
         }
         seq += 1;
         let t0 = Instant::now();
-        let s = publisher.loan_slice_uninit(width).map_err(|e| err("loan", e))?;
+        let s = publisher
+            .loan_slice_uninit(width)
+            .map_err(|e| err("loan", e))?;
         let s = s.write_from_fn(|i| if i == 0 { seq as f64 } else { i as f64 });
         s.send().map_err(|e| err("send", e))?;
         // Wait for this sequence number; resend after a while (the echo may not be connected yet).

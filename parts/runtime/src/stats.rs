@@ -118,7 +118,11 @@ impl ThreadStats {
             skipped: self.skipped,
             module_errors: self.module_errors,
             last_exec_us: us(self.last_exec_ns),
-            mean_exec_us: if self.cycles > 0 { self.sum_exec_ns as f64 / self.cycles as f64 / 1e3 } else { 0.0 },
+            mean_exec_us: if self.cycles > 0 {
+                self.sum_exec_ns as f64 / self.cycles as f64 / 1e3
+            } else {
+                0.0
+            },
             max_exec_us: us(self.max_exec_ns),
             lateness_p50_us: us(self.lateness_percentile(0.5)),
             lateness_p99_us: us(self.lateness_percentile(0.99)),

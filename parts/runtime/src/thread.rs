@@ -114,8 +114,16 @@ impl ThreadRunner {
         t0_ns: u64,
     ) -> Result<(ThreadRunner, crate::transport::EdgeNode), TransportError> {
         let node = transport.node(&format!("{}/{}", plan.part, plan.name))?;
-        let pubs = plan.publications.iter().map(|(n, w)| node.publisher(n, *w)).collect::<Result<Vec<_>, _>>()?;
-        let subs = plan.subscriptions.iter().map(|n| node.subscriber(n)).collect::<Result<Vec<_>, _>>()?;
+        let pubs = plan
+            .publications
+            .iter()
+            .map(|(n, w)| node.publisher(n, *w))
+            .collect::<Result<Vec<_>, _>>()?;
+        let subs = plan
+            .subscriptions
+            .iter()
+            .map(|n| node.subscriber(n))
+            .collect::<Result<Vec<_>, _>>()?;
         let bufs = plan
             .modules
             .iter()
@@ -131,7 +139,22 @@ impl ThreadRunner {
         let mut plan = plan;
         let boards = attach_blackboards(&mut plan, transport.prefix())?;
         Ok((
-            ThreadRunner { skip: vec![false; plan.modules.len()], boards, params_changed: true, plan, bufs, pubs, subs, slot_cache, shared, stop, failed, commands, t0_ns, count: 0 },
+            ThreadRunner {
+                skip: vec![false; plan.modules.len()],
+                boards,
+                params_changed: true,
+                plan,
+                bufs,
+                pubs,
+                subs,
+                slot_cache,
+                shared,
+                stop,
+                failed,
+                commands,
+                t0_ns,
+                count: 0,
+            },
             node,
         ))
     }
@@ -161,7 +184,11 @@ impl ThreadRunner {
             let _ = catch_unwind(AssertUnwindSafe(|| m.module.shutdown()));
         }
         self.publish_snapshot();
-        self.shared.stats.lock().map(|s| s.clone()).unwrap_or_default()
+        self.shared
+            .stats
+            .lock()
+            .map(|s| s.clone())
+            .unwrap_or_default()
     }
 
     /// Adds the cycles counted by an input-triggered thread since the last flush.
@@ -282,7 +309,13 @@ impl ThreadRunner {
         let params = std::mem::take(&mut self.params_changed);
         if let Ok(mut snap) = self.shared.snapshot.lock() {
             snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
-            for ((m, b), s) in self.plan.modules.iter().zip(&self.bufs).zip(snap.iter_mut()) {
+            for ((m, b), s) in self
+                .plan
+                .modules
+                .iter()
+                .zip(&self.bufs)
+                .zip(snap.iter_mut())
+            {
                 if s.name != m.name {
                     s.name.clone_from(&m.name);
                 }
@@ -300,14 +333,24 @@ impl ThreadRunner {
     fn handle_commands(&mut self) {
         while let Ok(cmd) = self.commands.try_recv() {
             match cmd {
-                ThreadCommand::SetParam { module, name, value, reply } => {
+                ThreadCommand::SetParam {
+                    module,
+                    name,
+                    value,
+                    reply,
+                } => {
                     let result = match self.plan.modules.iter_mut().find(|m| m.name == module) {
-                        None => Err(format!("module '{module}' is not in thread {}", self.plan.name)),
+                        None => Err(format!(
+                            "module '{module}' is not in thread {}",
+                            self.plan.name
+                        )),
                         Some(m) => match m.params.set_text(&name, &value) {
                             Err(e) => Err(e.to_string()),
                             Ok(v) => {
                                 let params = m.params.clone();
-                                match catch_unwind(AssertUnwindSafe(|| m.module.param_changed(&name, &v, &params))) {
+                                match catch_unwind(AssertUnwindSafe(|| {
+                                    m.module.param_changed(&name, &v, &params)
+                                })) {
                                     Ok(Ok(())) => Ok(v),
                                     Ok(Err(e)) => Err(format!("module refused: {e}")),
                                     Err(_) => Err("module panicked in param_changed".into()),
@@ -318,10 +361,18 @@ impl ThreadRunner {
                     self.params_changed |= result.is_ok();
                     let _ = reply.send(result);
                 }
-                ThreadCommand::Request { module, text, reply } => {
+                ThreadCommand::Request {
+                    module,
+                    text,
+                    reply,
+                } => {
                     let result = match self.plan.modules.iter_mut().find(|m| m.name == module) {
-                        None => Err(format!("module '{module}' is not in thread {}", self.plan.name)),
-                        Some(m) => match catch_unwind(AssertUnwindSafe(|| m.module.request(&text))) {
+                        None => Err(format!(
+                            "module '{module}' is not in thread {}",
+                            self.plan.name
+                        )),
+                        Some(m) => match catch_unwind(AssertUnwindSafe(|| m.module.request(&text)))
+                        {
                             Ok(Ok(answer)) => Ok(answer),
                             Ok(Err(e)) => Err(e.to_string()),
                             Err(_) => Err("module panicked in request".into()),
@@ -427,7 +478,12 @@ impl ThreadRunner {
     }
 
     /// Applies the supervisor policy; true when the module's outputs count as fresh.
-    fn outcome(&mut self, li: usize, r: std::thread::Result<Result<(), ModuleError>>, pass: &str) -> bool {
+    fn outcome(
+        &mut self,
+        li: usize,
+        r: std::thread::Result<Result<(), ModuleError>>,
+        pass: &str,
+    ) -> bool {
         let err = match r {
             Ok(Ok(())) => return true,
             Ok(Err(e)) => e,
@@ -470,7 +526,10 @@ impl ThreadRunner {
         let mut dst = std::mem::take(&mut self.bufs[li].edge[k]);
         let mut stale = std::mem::take(&mut self.bufs[li].stale[k]);
         let runs: &[InputRun] = &self.plan.modules[li].runs;
-        for r in runs.iter().filter(|r| r.kind == kind && (!local_only || matches!(r.source, Source::Local { .. }))) {
+        for r in runs
+            .iter()
+            .filter(|r| r.kind == kind && (!local_only || matches!(r.source, Source::Local { .. })))
+        {
             let (src, stamp): (Option<&[f64]>, u64) = match r.source {
                 Source::Local { module, kind } => {
                     let b = &self.bufs[module];
@@ -483,13 +542,17 @@ impl ThreadRunner {
                 Source::Remote(i) => {
                     let s = &self.subs[i];
                     // A bridge flags values of an unreachable producer: stale at once.
-                    let stamp = s.header().filter(|h| h.flags & EdgeHeader::STALE == 0).map_or(0, |h| h.stamp_ns);
+                    let stamp = s
+                        .header()
+                        .filter(|h| h.flags & EdgeHeader::STALE == 0)
+                        .map_or(0, |h| h.stamp_ns);
                     (s.values(), stamp)
                 }
             };
             // A producer of another build may publish another width: treat as stale, never index past.
             let from = src.and_then(|s| s.get(r.src..r.src + r.len));
-            let fresh = from.is_some() && stamp != 0 && now.saturating_sub(stamp) <= r.stale_after_ns;
+            let fresh =
+                from.is_some() && stamp != 0 && now.saturating_sub(stamp) <= r.stale_after_ns;
             if let (Some(from), Some(to)) = (from, dst.get_mut(r.dst..r.dst + r.len)) {
                 to.copy_from_slice(from);
             }
@@ -513,19 +576,31 @@ impl ThreadRunner {
 }
 
 /// Hands every module with blackboard ports its handles (on the module's own thread).
-fn attach_blackboards(plan: &mut ThreadPlan, prefix: &str) -> Result<Option<mca_blackboard::BlackboardSet>, TransportError> {
+fn attach_blackboards(
+    plan: &mut ThreadPlan,
+    prefix: &str,
+) -> Result<Option<mca_blackboard::BlackboardSet>, TransportError> {
     if plan.modules.iter().all(|m| m.blackboards.is_empty()) {
         return Ok(None);
     }
-    let setup = |what: &'static str, who: &str, detail: String| TransportError::Setup { what, service: who.to_string(), detail };
-    let set = mca_blackboard::BlackboardSet::new(prefix).map_err(|e| setup("blackboards", prefix, e.to_string()))?;
+    let setup = |what: &'static str, who: &str, detail: String| TransportError::Setup {
+        what,
+        service: who.to_string(),
+        detail,
+    };
+    let set = mca_blackboard::BlackboardSet::new(prefix)
+        .map_err(|e| setup("blackboards", prefix, e.to_string()))?;
     for m in &mut plan.modules {
         if m.blackboards.is_empty() {
             continue;
         }
         let mut b = mca_blackboard::Bindings::new(&set, &m.name);
         for (port, board, size, writes) in &m.blackboards {
-            b = if *writes { b.write(port, board, *size) } else { b.read(port, board) };
+            b = if *writes {
+                b.write(port, board, *size)
+            } else {
+                b.read(port, board)
+            };
         }
         let module = &mut m.module;
         match catch_unwind(AssertUnwindSafe(|| module.attach(&mut b))) {
@@ -537,9 +612,16 @@ fn attach_blackboards(plan: &mut ThreadPlan, prefix: &str) -> Result<Option<mca_
     Ok(Some(set))
 }
 
-fn publish_module(m: &ModulePlan, b: &mut Bufs, due_ns: u64, every_cycle: bool, pubs: &mut [EdgePublisher]) {
+fn publish_module(
+    m: &ModulePlan,
+    b: &mut Bufs,
+    due_ns: u64,
+    every_cycle: bool,
+    pubs: &mut [EdgePublisher],
+) {
     let due = |b: &Bufs, k: usize| {
-        b.stamp[k] == due_ns && (every_cycle || b.written[k] || due_ns.saturating_sub(b.sent[k]) > HEARTBEAT_NS)
+        b.stamp[k] == due_ns
+            && (every_cycle || b.written[k] || due_ns.saturating_sub(b.sent[k]) > HEARTBEAT_NS)
     };
     for &(kind, pi) in &m.remote_outputs {
         let k = kind.index();

@@ -70,7 +70,13 @@ pub struct Transport {
 fn file_prefix(prefix: &str) -> String {
     let clean: String = prefix
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .take(40)
         .collect();
     format!("mca_{clean}_")
@@ -83,7 +89,8 @@ impl Transport {
         set_log_level(LogLevel::Error);
         let mut config = Config::default();
         let fp = file_prefix(prefix);
-        config.global.prefix = FileName::new(fp.as_bytes()).map_err(|e| setup("file prefix", &fp, e))?;
+        config.global.prefix =
+            FileName::new(fp.as_bytes()).map_err(|e| setup("file prefix", &fp, e))?;
         Ok(Transport {
             config,
             prefix: prefix.to_string(),
@@ -147,7 +154,9 @@ impl Transport {
             return 0;
         }
         let prefix = self.file_prefix();
-        let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+        let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+            return 0;
+        };
         dir.flatten()
             .filter(|e| {
                 let n = e.file_name();
@@ -182,7 +191,14 @@ impl EdgeNode {
     fn service(
         &self,
         name: &str,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [f64], EdgeHeader>, TransportError> {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            ipc::Service,
+            [f64],
+            EdgeHeader,
+        >,
+        TransportError,
+    > {
         let sn = ServiceName::new(name).map_err(|e| setup("service name", name, e))?;
         self.node
             .service_builder(&sn)
@@ -247,14 +263,26 @@ impl EdgePublisher {
 
     /// Sends with header flags (a bridge forwarding a remote edge uses [`EdgeHeader::STALE`]).
     #[inline]
-    pub fn send_flagged(&mut self, values: &[f64], stamp_ns: u64, flags: u64) -> Result<(), TransportError> {
+    pub fn send_flagged(
+        &mut self,
+        values: &[f64],
+        stamp_ns: u64,
+        flags: u64,
+    ) -> Result<(), TransportError> {
         let err = |e: &dyn Debug| TransportError::Send {
             service: self.name.clone(),
             detail: format!("{e:?}"),
         };
-        let mut sample = self.publisher.loan_slice_uninit(values.len()).map_err(|e| err(&e))?;
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(values.len())
+            .map_err(|e| err(&e))?;
         self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader { seq: self.seq, stamp_ns, flags };
+        *sample.user_header_mut() = EdgeHeader {
+            seq: self.seq,
+            stamp_ns,
+            flags,
+        };
         let sample = sample.write_from_slice(values);
         sample.send().map_err(|e| err(&e))?;
         Ok(())

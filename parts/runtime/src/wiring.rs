@@ -109,8 +109,16 @@ pub fn plan_part(
             cpu: t.cpu,
             spin_ns: t.spin.as_nanos() as u64,
             modules: Vec::new(),
-            sense_order: t.sense_order.iter().filter_map(|m| place.get(m).map(|x| x.1)).collect(),
-            control_order: t.control_order.iter().filter_map(|m| place.get(m).map(|x| x.1)).collect(),
+            sense_order: t
+                .sense_order
+                .iter()
+                .filter_map(|m| place.get(m).map(|x| x.1))
+                .collect(),
+            control_order: t
+                .control_order
+                .iter()
+                .filter_map(|m| place.get(m).map(|x| x.1))
+                .collect(),
             subscriptions: Vec::new(),
             publications: Vec::new(),
             slot_inputs: Vec::new(),
@@ -119,7 +127,9 @@ pub fn plan_part(
     for (ti, t) in p.threads.iter().enumerate() {
         for &m in &t.modules {
             let mi = &sys.modules[m];
-            let Some(module) = instances.remove(&m) else { continue };
+            let Some(module) = instances.remove(&m) else {
+                continue;
+            };
             let w = |k: EdgeKind| mi.interface.edge(k).width();
             plans[ti].modules.push(ModulePlan {
                 id: m,
@@ -127,7 +137,12 @@ pub fn plan_part(
                 module,
                 params: mi.params.clone(),
                 on_error: mi.on_error,
-                widths: [w(EdgeKind::ControlIn), w(EdgeKind::ControlOut), w(EdgeKind::SensorIn), w(EdgeKind::SensorOut)],
+                widths: [
+                    w(EdgeKind::ControlIn),
+                    w(EdgeKind::ControlOut),
+                    w(EdgeKind::SensorIn),
+                    w(EdgeKind::SensorOut),
+                ],
                 runs: Vec::new(),
                 slot_outputs: Vec::new(),
                 remote_outputs: Vec::new(),
@@ -148,32 +163,45 @@ pub fn plan_part(
         let from = &sys.modules[c.from_module];
         match (producer_here, consumer_here) {
             (Some((pt, pl)), Some((ct, cl))) if pt == ct => {
-                push_runs(&mut plans[ct].modules[cl].runs, c, Source::Local { module: pl, kind: c.from_kind });
+                push_runs(
+                    &mut plans[ct].modules[cl].runs,
+                    c,
+                    Source::Local {
+                        module: pl,
+                        kind: c.from_kind,
+                    },
+                );
             }
             (Some((pt, pl)), Some((ct, cl))) => {
                 let slot = slots
                     .entry((c.from_module, c.from_kind))
                     .or_insert_with(|| {
                         let s = Arc::new(Slot::default());
-                        plans[pt].modules[pl].slot_outputs.push((c.from_kind, s.clone()));
+                        plans[pt].modules[pl]
+                            .slot_outputs
+                            .push((c.from_kind, s.clone()));
                         s
                     })
                     .clone();
-                let idx = *slot_in_index.entry((ct, c.from_module, c.from_kind)).or_insert_with(|| {
-                    plans[ct].slot_inputs.push(slot);
-                    plans[ct].slot_inputs.len() - 1
-                });
+                let idx = *slot_in_index
+                    .entry((ct, c.from_module, c.from_kind))
+                    .or_insert_with(|| {
+                        plans[ct].slot_inputs.push(slot);
+                        plans[ct].slot_inputs.len() - 1
+                    });
                 push_runs(&mut plans[ct].modules[cl].runs, c, Source::Slot(idx));
             }
             (Some((pt, pl)), None) => {
-                pub_index.entry((c.from_module, c.from_kind)).or_insert_with(|| {
-                    let name = service_name(prefix, &sys.name, &from.name, c.from_kind);
-                    let width = from.interface.edge(c.from_kind).width();
-                    plans[pt].publications.push((name, width));
-                    let i = plans[pt].publications.len() - 1;
-                    plans[pt].modules[pl].remote_outputs.push((c.from_kind, i));
-                    i
-                });
+                pub_index
+                    .entry((c.from_module, c.from_kind))
+                    .or_insert_with(|| {
+                        let name = service_name(prefix, &sys.name, &from.name, c.from_kind);
+                        let width = from.interface.edge(c.from_kind).width();
+                        plans[pt].publications.push((name, width));
+                        let i = plans[pt].publications.len() - 1;
+                        plans[pt].modules[pl].remote_outputs.push((c.from_kind, i));
+                        i
+                    });
             }
             (None, Some((ct, cl))) => {
                 let name = service_name(prefix, &sys.name, &from.name, c.from_kind);
@@ -202,7 +230,14 @@ fn push_runs(runs: &mut Vec<InputRun>, c: &mca_config::Connection, source: Sourc
                 if let Some(r) = cur.take() {
                     runs.push(r);
                 }
-                cur = Some(InputRun { kind: c.to_kind, dst: d, src: s, len: 1, source, stale_after_ns });
+                cur = Some(InputRun {
+                    kind: c.to_kind,
+                    dst: d,
+                    src: s,
+                    len: 1,
+                    source,
+                    stale_after_ns,
+                });
             }
         }
     }

@@ -35,7 +35,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 sys.groups.len(),
                 sys.modules.len(),
                 sys.connections.len(),
-                sys.connections.iter().filter(|c| sys.is_cross_part(c)).count()
+                sys.connections
+                    .iter()
+                    .filter(|c| sys.is_cross_part(c))
+                    .count()
             );
             Ok(ExitCode::SUCCESS)
         }

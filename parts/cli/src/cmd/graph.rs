@@ -16,8 +16,12 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let format = Format::parse(&args.format)
-        .ok_or_else(|| anyhow::anyhow!("unknown format '{}' (text, dot, json, mermaid)", args.format))?;
+    let format = Format::parse(&args.format).ok_or_else(|| {
+        anyhow::anyhow!(
+            "unknown format '{}' (text, dot, json, mermaid)",
+            args.format
+        )
+    })?;
     let sys = ConfigSpec::parse(args.config.as_deref()).load()?;
     print!("{}", render(&sys, format));
     Ok(ExitCode::SUCCESS)

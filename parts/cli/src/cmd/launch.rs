@@ -57,7 +57,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let cleaned = transport.cleanup_dead();
     if cleaned > 0 {
-        say(&format!("removed resources of {cleaned} dead iceoryx2 node(s) left by an earlier run"));
+        say(&format!(
+            "removed resources of {cleaned} dead iceoryx2 node(s) left by an earlier run"
+        ));
     }
     let config_arg = spec.to_arg();
     let mut parts: Vec<Managed> = sys
@@ -91,22 +93,38 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             loc: parts[0].part.loc.clone(),
         };
         let backoff = part.backoff;
-        parts.push(Managed { part, bridge_host: Some(host.clone()), child: None, restarts: 0, failures: 0, next_start: Some(Instant::now()), backoff, gave_up: false });
+        parts.push(Managed {
+            part,
+            bridge_host: Some(host.clone()),
+            child: None,
+            restarts: 0,
+            failures: 0,
+            next_start: Some(Instant::now()),
+            backoff,
+            gave_up: false,
+        });
     }
     say(&format!(
         "system '{}' ({}): {} part(s), prefix '{prefix}'{}",
         sys.name,
         sys.description,
         parts.len(),
-        args.duration.map(|d| format!(", stopping after {d} s")).unwrap_or_default()
+        args.duration
+            .map(|d| format!(", stopping after {d} s"))
+            .unwrap_or_default()
     ));
-    let deadline = args.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
+    let deadline = args
+        .duration
+        .map(|d| Instant::now() + Duration::from_secs_f64(d));
 
     while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
         for m in &mut parts {
             supervise(m, &config_arg, &prefix, &transport);
         }
-        if parts.iter().all(|m| m.child.is_none() && m.next_start.is_none()) {
+        if parts
+            .iter()
+            .all(|m| m.child.is_none() && m.next_start.is_none())
+        {
             say("every part has ended");
             break;
         }
@@ -121,14 +139,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let cleaned = transport.cleanup_dead();
     if cleaned > 0 {
-        say(&format!("removed resources of {cleaned} dead iceoryx2 node(s)"));
+        say(&format!(
+            "removed resources of {cleaned} dead iceoryx2 node(s)"
+        ));
     }
     transport.remove_idle_leftovers();
     let failures: u32 = parts.iter().map(|m| m.failures).sum();
     for m in &parts {
-        say(&format!("part {}: {} failure(s), {} restart(s){}", m.part.name, m.failures, m.restarts, if m.gave_up { ", gave up" } else { "" }));
+        say(&format!(
+            "part {}: {} failure(s), {} restart(s){}",
+            m.part.name,
+            m.failures,
+            m.restarts,
+            if m.gave_up { ", gave up" } else { "" }
+        ));
     }
-    Ok(if failures > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    Ok(if failures > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn say(msg: &str) {
@@ -161,12 +191,21 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
                 };
                 if restart && m.restarts < m.part.max_restarts {
                     m.restarts += 1;
-                    say(&format!("restarting {} in {} ms (restart {} of {})", m.part.name, m.backoff.as_millis(), m.restarts, m.part.max_restarts));
+                    say(&format!(
+                        "restarting {} in {} ms (restart {} of {})",
+                        m.part.name,
+                        m.backoff.as_millis(),
+                        m.restarts,
+                        m.part.max_restarts
+                    ));
                     m.next_start = Some(Instant::now() + m.backoff);
                     m.backoff = (m.backoff * 2).min(MAX_BACKOFF);
                 } else {
                     if restart {
-                        say(&format!("part {} reached max_restarts ({}); not restarting", m.part.name, m.part.max_restarts));
+                        say(&format!(
+                            "part {} reached max_restarts ({}); not restarting",
+                            m.part.name, m.part.max_restarts
+                        ));
                         m.gave_up = true;
                     }
                     m.next_start = None;
@@ -183,7 +222,11 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
         };
         match spawn(&m.part.name, &args) {
             Ok(child) => {
-                say(&format!("started part {} (pid {})", m.part.name, child.id()));
+                say(&format!(
+                    "started part {} (pid {})",
+                    m.part.name,
+                    child.id()
+                ));
                 m.child = Some(child);
                 m.next_start = None;
             }
@@ -230,7 +273,9 @@ fn forward(part: &str, stream: impl Read + Send + 'static) {
 }
 
 fn stop_part(m: &mut Managed) {
-    let Some(mut child) = m.child.take() else { return };
+    let Some(mut child) = m.child.take() else {
+        return;
+    };
     // SAFETY: kill(2) on the pid of a child we own and have not reaped.
     unsafe {
         libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
@@ -249,7 +294,11 @@ fn stop_part(m: &mut Managed) {
             }
             Ok(None) if Instant::now() < until => std::thread::sleep(Duration::from_millis(10)),
             _ => {
-                say(&format!("part {} did not stop within {} s; killing it", m.part.name, STOP_GRACE.as_secs()));
+                say(&format!(
+                    "part {} did not stop within {} s; killing it",
+                    m.part.name,
+                    STOP_GRACE.as_secs()
+                ));
                 let _ = child.kill();
                 let _ = child.wait();
                 m.failures += 1;

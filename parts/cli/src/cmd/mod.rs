@@ -15,8 +15,8 @@ mod launch;
 mod mission;
 mod modules;
 mod part;
-mod say;
 mod proactive;
+mod say;
 mod strokes;
 mod tactile;
 
@@ -57,7 +57,10 @@ pub enum Command {
 impl Command {
     /// Commands that run or supervise parts must stop those in order, never die of SIGPIPE.
     pub fn supervises_processes(&self) -> bool {
-        matches!(self, Command::Launch(_) | Command::Part(_) | Command::Bridge(_))
+        matches!(
+            self,
+            Command::Launch(_) | Command::Part(_) | Command::Bridge(_)
+        )
     }
 }
 

@@ -26,7 +26,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 (Some(a), Some(b)) => format!(" [{a}, {b}]"),
                 _ => String::new(),
             };
-            println!("    {} ({}, default {}{}): {}", p.name, p.kind, p.default, range, p.doc);
+            println!(
+                "    {} ({}, default {}{}): {}",
+                p.name, p.kind, p.default, range, p.doc
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

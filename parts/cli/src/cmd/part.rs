@@ -39,13 +39,30 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let span = tracing::info_span!("part", name = %args.part);
     let _g = span.enter();
     let report = run_part(&sys, &args.part, &registry, &opts, |h| {
-        tracing::info!(pid = std::process::id(), "part '{}' running {} thread(s)", h.name, h.threads.len());
+        tracing::info!(
+            pid = std::process::id(),
+            "part '{}' running {} thread(s)",
+            h.name,
+            h.threads.len()
+        );
     })?;
     for t in &report.threads {
         tracing::info!(
             "thread {}: {} cycles at {:.1} Hz, {} overruns, exec mean {:.1} us max {:.1} us, lateness p50 {:.1} us p99 {:.1} us, {} module errors",
-            t.thread, t.cycles, t.rate_hz, t.overruns, t.mean_exec_us, t.max_exec_us, t.lateness_p50_us, t.lateness_p99_us, t.module_errors
+            t.thread,
+            t.cycles,
+            t.rate_hz,
+            t.overruns,
+            t.mean_exec_us,
+            t.max_exec_us,
+            t.lateness_p50_us,
+            t.lateness_p99_us,
+            t.module_errors
         );
     }
-    Ok(if report.failed { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    Ok(if report.failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }

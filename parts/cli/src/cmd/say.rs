@@ -34,7 +34,10 @@ fn dialog_module(admin: &Admin, module: Option<String>) -> anyhow::Result<String
         return Ok(m);
     }
     let found = admin.modules_of_type(DIALOG_TYPE)?;
-    found.into_iter().next().ok_or_else(|| anyhow::anyhow!("the running system has no {DIALOG_TYPE} module"))
+    found
+        .into_iter()
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("the running system has no {DIALOG_TYPE} module"))
 }
 
 pub fn say(a: SayArgs) -> anyhow::Result<ExitCode> {

@@ -98,10 +98,30 @@ fn ls(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
         println!("no parts running (is a system launched with this --prefix?)");
         return Ok(ExitCode::FAILURE);
     }
-    println!("{:<16} {:>8}  {:<14} {:<10} threads", "PART", "PID", "STATE", "HOST");
+    println!(
+        "{:<16} {:>8}  {:<14} {:<10} threads",
+        "PART", "PID", "STATE", "HOST"
+    );
     for p in &parts {
-        let threads: Vec<String> = p.threads.iter().map(|t| format!("{} {}", t["name"].as_str().unwrap_or("?"), t["cycle"].as_str().unwrap_or("?"))).collect();
-        println!("{:<16} {:>8}  {:<14} {:<10} {}", p.name, p.pid, p.state, p.host.as_deref().unwrap_or("local"), threads.join(", "));
+        let threads: Vec<String> = p
+            .threads
+            .iter()
+            .map(|t| {
+                format!(
+                    "{} {}",
+                    t["name"].as_str().unwrap_or("?"),
+                    t["cycle"].as_str().unwrap_or("?")
+                )
+            })
+            .collect();
+        println!(
+            "{:<16} {:>8}  {:<14} {:<10} {}",
+            p.name,
+            p.pid,
+            p.state,
+            p.host.as_deref().unwrap_or("local"),
+            threads.join(", ")
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -118,8 +138,18 @@ fn graph(admin: &Admin, format: &str) -> anyhow::Result<ExitCode> {
         };
         states.insert(name, state);
     }
-    let asker = parts.iter().find(|p| p.state == "running").map(|p| p.name.clone()).unwrap_or_default();
-    let drawn = admin.call(&asker, &mca_runtime::admin::AdminRequest::Render { format: format.to_string(), states })?;
+    let asker = parts
+        .iter()
+        .find(|p| p.state == "running")
+        .map(|p| p.name.clone())
+        .unwrap_or_default();
+    let drawn = admin.call(
+        &asker,
+        &mca_runtime::admin::AdminRequest::Render {
+            format: format.to_string(),
+            states,
+        },
+    )?;
     print!("{}", drawn.as_str().unwrap_or_default());
     Ok(ExitCode::SUCCESS)
 }
@@ -127,7 +157,9 @@ fn graph(admin: &Admin, format: &str) -> anyhow::Result<ExitCode> {
 fn print_edges(v: &Value) {
     let module = v["module"].as_str().unwrap_or("?");
     for (edge, elems) in v["edges"].as_object().into_iter().flatten() {
-        let Some(elems) = elems.as_array() else { continue };
+        let Some(elems) = elems.as_array() else {
+            continue;
+        };
         if elems.is_empty() {
             continue;
         }
@@ -139,18 +171,37 @@ fn print_edges(v: &Value) {
 }
 
 fn print_element(e: &Value) {
-    let unit = e["unit"].as_str().map(|u| format!(" {u}")).unwrap_or_default();
-    let stale = if e["stale"].as_bool() == Some(true) { "  (stale)" } else { "" };
-    println!("  {:<20} {:>14.6}{unit}{stale}", e["name"].as_str().unwrap_or("?"), e["value"].as_f64().unwrap_or(f64::NAN));
+    let unit = e["unit"]
+        .as_str()
+        .map(|u| format!(" {u}"))
+        .unwrap_or_default();
+    let stale = if e["stale"].as_bool() == Some(true) {
+        "  (stale)"
+    } else {
+        ""
+    };
+    println!(
+        "  {:<20} {:>14.6}{unit}{stale}",
+        e["name"].as_str().unwrap_or("?"),
+        e["value"].as_f64().unwrap_or(f64::NAN)
+    );
 }
 
 fn show(admin: &Admin, path: &str, json: bool) -> anyhow::Result<ExitCode> {
     let p = Path::parse(path).map_err(anyhow::Error::msg)?;
     if let Some(param) = &p.param {
         let params = admin.params(&p.module)?;
-        let found = params["params"].as_array().into_iter().flatten().find(|x| x["name"] == param.as_str()).cloned();
+        let found = params["params"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|x| x["name"] == param.as_str())
+            .cloned();
         let Some(found) = found else {
-            anyhow::bail!("'{path}': no edge or parameter '{param}' in module '{}'", p.module);
+            anyhow::bail!(
+                "'{path}': no edge or parameter '{param}' in module '{}'",
+                p.module
+            );
         };
         if json {
             println!("{found}");
@@ -172,7 +223,11 @@ fn show(admin: &Admin, path: &str, json: bool) -> anyhow::Result<ExitCode> {
         println!("{}.{}", p.module, values["edge"].as_str().unwrap_or("?"));
         print_element(&values["element"]);
     } else {
-        println!("module {} (part {})", p.module, values["part"].as_str().unwrap_or("?"));
+        println!(
+            "module {} (part {})",
+            p.module,
+            values["part"].as_str().unwrap_or("?")
+        );
         print_edges(&values);
         if p.edge.is_none() {
             let params = admin.params(&p.module)?;
@@ -191,12 +246,29 @@ fn print_params(list: &[Value]) {
             (Some(a), Some(b)) => format!(" [{a}, {b}]"),
             _ => String::new(),
         };
-        let fixed = if x["runtime"].as_bool() == Some(false) { ", fixed at start" } else { "" };
-        println!("  {:<20} = {:<12} ({}{range}, default {}{fixed}) {}", x["name"].as_str().unwrap_or("?"), x["value"], x["type"].as_str().unwrap_or("?"), x["default"], x["doc"].as_str().unwrap_or(""));
+        let fixed = if x["runtime"].as_bool() == Some(false) {
+            ", fixed at start"
+        } else {
+            ""
+        };
+        println!(
+            "  {:<20} = {:<12} ({}{range}, default {}{fixed}) {}",
+            x["name"].as_str().unwrap_or("?"),
+            x["value"],
+            x["type"].as_str().unwrap_or("?"),
+            x["default"],
+            x["doc"].as_str().unwrap_or("")
+        );
     }
 }
 
-fn watch(admin: &Admin, path: &str, hz: f64, count: Option<u64>, json: bool) -> anyhow::Result<ExitCode> {
+fn watch(
+    admin: &Admin,
+    path: &str,
+    hz: f64,
+    count: Option<u64>,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
     let p = Path::parse(path).map_err(anyhow::Error::msg)?;
     let period = Duration::from_secs_f64(1.0 / hz.clamp(0.1, 50.0));
     let started = Instant::now();
@@ -209,8 +281,16 @@ fn watch(admin: &Admin, path: &str, hz: f64, count: Option<u64>, json: bool) -> 
         } else {
             let mut cells = Vec::new();
             let mut push = |edge: &str, e: &Value| {
-                let stale = if e["stale"].as_bool() == Some(true) { "(stale)" } else { "" };
-                cells.push(format!("{edge}.{}={:.4}{stale}", e["name"].as_str().unwrap_or("?"), e["value"].as_f64().unwrap_or(f64::NAN)));
+                let stale = if e["stale"].as_bool() == Some(true) {
+                    "(stale)"
+                } else {
+                    ""
+                };
+                cells.push(format!(
+                    "{edge}.{}={:.4}{stale}",
+                    e["name"].as_str().unwrap_or("?"),
+                    e["value"].as_f64().unwrap_or(f64::NAN)
+                ));
             };
             if p.element.is_some() {
                 push(v["edge"].as_str().unwrap_or("?"), &v["element"]);
@@ -234,7 +314,10 @@ fn watch(admin: &Admin, path: &str, hz: f64, count: Option<u64>, json: bool) -> 
 fn set(admin: &Admin, path: &str, value: &str, json: bool) -> anyhow::Result<ExitCode> {
     let p = Path::parse(path).map_err(anyhow::Error::msg)?;
     let Some(param) = &p.param else {
-        anyhow::bail!("'{path}' names an edge; set takes MODULE.PARAMETER (see `mca admin show {}`)", p.module);
+        anyhow::bail!(
+            "'{path}' names an edge; set takes MODULE.PARAMETER (see `mca admin show {}`)",
+            p.module
+        );
     };
     match admin.set(&p.module, param, value) {
         Ok(v) => {
@@ -263,17 +346,27 @@ fn blackboards(prefix: &str, what: Bb, json: bool) -> anyhow::Result<ExitCode> {
     let set = mca_blackboard::BlackboardSet::new(prefix)?;
     let wait = Duration::from_millis(300);
     let boards = match what {
-        Bb::Ls => set.list()?.iter().map(|n| set.peek(n, wait)).collect::<Result<Vec<_>, _>>()?,
+        Bb::Ls => set
+            .list()?
+            .iter()
+            .map(|n| set.peek(n, wait))
+            .collect::<Result<Vec<_>, _>>()?,
         Bb::Show { name } => vec![set.peek(&name, wait)?],
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&boards.iter().map(board_json).collect::<Vec<_>>())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&boards.iter().map(board_json).collect::<Vec<_>>())?
+        );
         return Ok(ExitCode::SUCCESS);
     }
     if boards.is_empty() {
         println!("no blackboards under prefix '{prefix}'");
     } else {
-        println!("{:<20} {:>10} {:>10} {:>10} {:>8} {:>8}", "BLACKBOARD", "BYTES", "VERSION", "AGE ms", "WRITERS", "READERS");
+        println!(
+            "{:<20} {:>10} {:>10} {:>10} {:>8} {:>8}",
+            "BLACKBOARD", "BYTES", "VERSION", "AGE ms", "WRITERS", "READERS"
+        );
     }
     for b in &boards {
         let opt = |v: Option<String>| v.unwrap_or_else(|| "-".into());
@@ -297,7 +390,9 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
             .iter()
             .map(|(p, s)| match s {
                 Ok(v) => serde_json::json!({ "part": p.name, "state": p.state, "threads": v }),
-                Err(e) => serde_json::json!({ "part": p.name, "state": p.state, "error": e.to_string() }),
+                Err(e) => {
+                    serde_json::json!({ "part": p.name, "state": p.state, "error": e.to_string() })
+                }
             })
             .collect();
         println!("{}", serde_json::to_string_pretty(&list)?);
@@ -305,17 +400,41 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
     }
     println!(
         "{:<12} {:<8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
-        "PART", "THREAD", "CYCLE", "CYCLES", "RATE Hz", "LAST us", "MEAN us", "MAX us", "LATE p50", "LATE p99", "OVERRUNS"
+        "PART",
+        "THREAD",
+        "CYCLE",
+        "CYCLES",
+        "RATE Hz",
+        "LAST us",
+        "MEAN us",
+        "MAX us",
+        "LATE p50",
+        "LATE p99",
+        "OVERRUNS"
     );
     for (p, s) in &all {
         match s {
             Ok(v) => {
                 for t in v.as_array().into_iter().flatten() {
                     let f = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
-                    let cycle = if f("cycle_us") > 0.0 { format!("{:.0}us", f("cycle_us")) } else { "input".into() };
+                    let cycle = if f("cycle_us") > 0.0 {
+                        format!("{:.0}us", f("cycle_us"))
+                    } else {
+                        "input".into()
+                    };
                     println!(
                         "{:<12} {:<8} {:>9} {:>10} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
-                        p.name, t["thread"].as_str().unwrap_or("?"), cycle, t["cycles"], f("rate_hz"), f("last_exec_us"), f("mean_exec_us"), f("max_exec_us"), f("lateness_p50_us"), f("lateness_p99_us"), t["overruns"]
+                        p.name,
+                        t["thread"].as_str().unwrap_or("?"),
+                        cycle,
+                        t["cycles"],
+                        f("rate_hz"),
+                        f("last_exec_us"),
+                        f("mean_exec_us"),
+                        f("max_exec_us"),
+                        f("lateness_p50_us"),
+                        f("lateness_p99_us"),
+                        t["overruns"]
                     );
                 }
             }

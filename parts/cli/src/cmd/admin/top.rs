@@ -32,7 +32,11 @@ fn gather(admin: &Admin, modules: &[String]) -> Snapshot {
                     threads.push([
                         p.name.clone(),
                         t["thread"].as_str().unwrap_or("?").to_string(),
-                        if f("cycle_us") > 0.0 { format!("{:.0} us", f("cycle_us")) } else { "input".into() },
+                        if f("cycle_us") > 0.0 {
+                            format!("{:.0} us", f("cycle_us"))
+                        } else {
+                            "input".into()
+                        },
                         format!("{:.1}", f("rate_hz")),
                         format!("{:.1}", f("mean_exec_us")),
                         format!("{:.1}", f("max_exec_us")),
@@ -42,7 +46,17 @@ fn gather(admin: &Admin, modules: &[String]) -> Snapshot {
                     ]);
                 }
             }
-            Err(_) => threads.push([p.name.clone(), "-".into(), "-".into(), "-".into(), "-".into(), "-".into(), "-".into(), "-".into(), p.state.clone()]),
+            Err(_) => threads.push([
+                p.name.clone(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                p.state.clone(),
+            ]),
         }
     }
     let mut values = Vec::new();
@@ -52,35 +66,108 @@ fn gather(admin: &Admin, modules: &[String]) -> Snapshot {
             Ok(v) => {
                 for (edge, elems) in v["edges"].as_object().into_iter().flatten() {
                     for e in elems.as_array().into_iter().flatten() {
-                        let stale = if e["stale"].as_bool() == Some(true) { "stale" } else { "" };
-                        values.push([format!("{}.{edge}.{}", path.module, e["name"].as_str().unwrap_or("?")), format!("{:.5}", e["value"].as_f64().unwrap_or(f64::NAN)), stale.to_string()]);
+                        let stale = if e["stale"].as_bool() == Some(true) {
+                            "stale"
+                        } else {
+                            ""
+                        };
+                        values.push([
+                            format!(
+                                "{}.{edge}.{}",
+                                path.module,
+                                e["name"].as_str().unwrap_or("?")
+                            ),
+                            format!("{:.5}", e["value"].as_f64().unwrap_or(f64::NAN)),
+                            stale.to_string(),
+                        ]);
                     }
                 }
             }
             Err(e) => values.push([m.clone(), String::new(), e.to_string()]),
         }
     }
-    Snapshot { threads, values, parts }
+    Snapshot {
+        threads,
+        values,
+        parts,
+    }
 }
 
 fn draw(f: &mut Frame, s: &Snapshot, prefix: &str) {
-    let [title, threads, values] = Layout::vertical([Constraint::Length(1), Constraint::Length(s.threads.len() as u16 + 3), Constraint::Min(3)]).areas(f.area());
-    f.render_widget(Paragraph::new(format!("mca admin top — {} part(s) under prefix '{prefix}' — q quits", s.parts)).style(Style::new().add_modifier(Modifier::BOLD)), title);
-    let header = Row::new(["PART", "THREAD", "CYCLE", "RATE Hz", "MEAN us", "MAX us", "LATE p99", "OVERRUNS", "STATE"]).style(Style::new().fg(Color::Yellow));
+    let [title, threads, values] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Length(s.threads.len() as u16 + 3),
+        Constraint::Min(3),
+    ])
+    .areas(f.area());
+    f.render_widget(
+        Paragraph::new(format!(
+            "mca admin top — {} part(s) under prefix '{prefix}' — q quits",
+            s.parts
+        ))
+        .style(Style::new().add_modifier(Modifier::BOLD)),
+        title,
+    );
+    let header = Row::new([
+        "PART", "THREAD", "CYCLE", "RATE Hz", "MEAN us", "MAX us", "LATE p99", "OVERRUNS", "STATE",
+    ])
+    .style(Style::new().fg(Color::Yellow));
     let rows = s.threads.iter().map(|r| {
-        let style = if r[8] == "running" { Style::new() } else { Style::new().fg(Color::Red) };
+        let style = if r[8] == "running" {
+            Style::new()
+        } else {
+            Style::new().fg(Color::Red)
+        };
         Row::new(r.iter().cloned().map(Cell::from)).style(style)
     });
-    let widths = [Constraint::Length(14), Constraint::Length(8), Constraint::Length(9), Constraint::Length(9), Constraint::Length(9), Constraint::Length(9), Constraint::Length(9), Constraint::Length(9), Constraint::Min(8)];
-    f.render_widget(Table::new(rows, widths).header(header).block(Block::default().borders(Borders::ALL).title("threads")), threads);
-    let rows = s.values.iter().map(|r| Row::new(r.iter().cloned().map(Cell::from)));
-    let widths = [Constraint::Length(40), Constraint::Length(16), Constraint::Min(6)];
-    f.render_widget(Table::new(rows, widths).header(Row::new(["ELEMENT", "VALUE", ""]).style(Style::new().fg(Color::Yellow))).block(Block::default().borders(Borders::ALL).title("values")), values);
+    let widths = [
+        Constraint::Length(14),
+        Constraint::Length(8),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Min(8),
+    ];
+    f.render_widget(
+        Table::new(rows, widths)
+            .header(header)
+            .block(Block::default().borders(Borders::ALL).title("threads")),
+        threads,
+    );
+    let rows = s
+        .values
+        .iter()
+        .map(|r| Row::new(r.iter().cloned().map(Cell::from)));
+    let widths = [
+        Constraint::Length(40),
+        Constraint::Length(16),
+        Constraint::Min(6),
+    ];
+    f.render_widget(
+        Table::new(rows, widths)
+            .header(Row::new(["ELEMENT", "VALUE", ""]).style(Style::new().fg(Color::Yellow)))
+            .block(Block::default().borders(Borders::ALL).title("values")),
+        values,
+    );
 }
 
 pub fn run(admin: &Admin, modules: &[String], seconds: Option<f64>) -> anyhow::Result<ExitCode> {
     let modules: Vec<String> = if modules.is_empty() {
-        admin.graph().map(|(g, _)| g["modules"].as_array().into_iter().flatten().take(3).filter_map(|m| m["name"].as_str().map(str::to_string)).collect()).unwrap_or_default()
+        admin
+            .graph()
+            .map(|(g, _)| {
+                g["modules"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .take(3)
+                    .filter_map(|m| m["name"].as_str().map(str::to_string))
+                    .collect()
+            })
+            .unwrap_or_default()
     } else {
         modules.to_vec()
     };

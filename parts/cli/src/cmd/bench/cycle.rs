@@ -65,7 +65,11 @@ fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
 }
 
 fn framework(seconds: f64, priority: i32) -> anyhow::Result<mca_runtime::StatsSummary> {
-    let prio = if priority > 0 { format!("priority = {priority}\n") } else { String::new() };
+    let prio = if priority > 0 {
+        format!("priority = {priority}\n")
+    } else {
+        String::new()
+    };
     let text = format!(
         r#"[system]
 name = "bench-cycle"
@@ -79,18 +83,26 @@ part = "rt"
     );
     let text = text.as_str();
     let registry = crate::registry::registry()?;
-    let sys = mca_config::load_str("bench-cycle.toml", text, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let sys = mca_config::load_str("bench-cycle.toml", text, &registry)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let opts = RunOptions {
         prefix: unique_prefix("cycle"),
         stop: Arc::new(AtomicBool::new(false)),
         duration: Some(Duration::from_secs_f64(seconds)),
     };
     let report = run_part(&sys, "rt", &registry, &opts, |_| {})?;
-    report.threads.into_iter().next().ok_or_else(|| anyhow::anyhow!("the benchmark thread reported nothing"))
+    report
+        .threads
+        .into_iter()
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("the benchmark thread reported nothing"))
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let fifo = a.priority > 0 && std::thread::spawn(move || set_fifo_priority(a.priority).is_ok()).join().unwrap_or(false);
+    let fifo = a.priority > 0
+        && std::thread::spawn(move || set_fifo_priority(a.priority).is_ok())
+            .join()
+            .unwrap_or(false);
     if a.priority > 0 && !fifo {
         eprintln!("warning: SCHED_FIFO not permitted; both loops run with normal scheduling");
     }
@@ -102,7 +114,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let rate_error = (ours.rate_hz - 1000.0).abs() / 1000.0;
     let base_rate_error = (base_rate - 1000.0).abs() / 1000.0;
     let allowed = |b: f64| (b * 1.10).max(b + 5.0);
-    let met = ours.lateness_p50_us <= allowed(b50) && ours.lateness_p99_us <= allowed(b99) && rate_error <= 0.001;
+    let met = ours.lateness_p50_us <= allowed(b50)
+        && ours.lateness_p99_us <= allowed(b99)
+        && rate_error <= 0.001;
     emit(
         a.json,
         &serde_json::json!({
@@ -117,5 +131,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             "target_met": met,
         }),
     );
-    Ok(if met { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if met {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
 }

@@ -57,7 +57,12 @@ impl Drop for Peer {
 
 fn spawn(args: &[&str]) -> anyhow::Result<Peer> {
     let exe = std::env::current_exe()?;
-    let child = Command::new(exe).args(args).stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("starting the benchmark peer")?;
+    let child = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .context("starting the benchmark peer")?;
     Ok(Peer(child))
 }
 
@@ -107,7 +112,11 @@ fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u6
     let path_s = path.display().to_string();
     let _peer = spawn(&["part", &path_s, "echo", "--prefix", prefix])?;
     let stop = Arc::new(AtomicBool::new(false));
-    let opts = RunOptions { prefix: prefix.to_string(), stop: stop.clone(), duration: None };
+    let opts = RunOptions {
+        prefix: prefix.to_string(),
+        stop: stop.clone(),
+        duration: None,
+    };
     let _ = mca_demo_modules::ping_stats();
     let runner = std::thread::spawn(move || run_part(&sys, "ping", &registry, &opts, |_| {}));
     let started = Instant::now();
@@ -153,5 +162,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             }),
         );
     }
-    Ok(if all_met { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if all_met {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
 }
