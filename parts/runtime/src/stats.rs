@@ -81,6 +81,20 @@ impl ThreadStats {
         self.next = (self.next + 1) % WINDOW;
     }
 
+    /// Records a cycle of an input-triggered thread: no deadline, so no lateness sample (and no
+    /// growth of the lateness window, which would allocate on the reaction path).
+    #[inline]
+    pub fn record_untimed(&mut self, start_ns: u64, exec_ns: u64) {
+        if self.cycles == 0 {
+            self.first_start_ns = start_ns;
+        }
+        self.last_start_ns = start_ns;
+        self.cycles += 1;
+        self.last_exec_ns = exec_ns;
+        self.max_exec_ns = self.max_exec_ns.max(exec_ns);
+        self.sum_exec_ns += exec_ns as u128;
+    }
+
     /// Adds cycles counted elsewhere (an input-triggered thread's batch: no lateness).
     pub fn merge_untimed(&mut self, other: &ThreadStats) {
         if other.cycles == 0 {

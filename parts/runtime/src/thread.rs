@@ -267,7 +267,7 @@ impl ThreadRunner {
                 let end = mono_ns();
                 // No deadline, no lateness: keep counts here and hand them over in batches,
                 // so the reaction path takes no lock.
-                pending.record(now, 0, end - now);
+                pending.record_untimed(now, end - now);
                 last_cycle = end;
                 if got {
                     last_input = end;

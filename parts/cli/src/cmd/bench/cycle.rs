@@ -29,7 +29,9 @@ pub struct Args {
 }
 
 const PERIOD_NS: u64 = 1_000_000;
-const SPIN_NS: u64 = 50_000;
+/// Both loops spin the last 250 us before each deadline: on these VMs a timer wake-up is often
+/// tens of microseconds late, and the spin absorbs it (the same setting for both loops).
+const SPIN_NS: u64 = 250_000;
 
 /// The bare loop: lateness of every wake-up, and the achieved rate.
 fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
@@ -75,7 +77,7 @@ fn framework(seconds: f64, priority: i32) -> anyhow::Result<mca_runtime::StatsSu
 name = "bench-cycle"
 [parts.rt.threads.main]
 cycle = "1ms"
-spin = "50us"
+spin = "250us"
 {prio}[modules.plant]
 type = "demo.plant"
 part = "rt"
