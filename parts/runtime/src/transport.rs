@@ -66,20 +66,10 @@ pub struct Transport {
     prefix: String,
 }
 
-/// Turns a free-form prefix into a valid iceoryx2 file prefix.
+/// The iceoryx2 file prefix of a system prefix: one definition for edges and blackboards, so
+/// both live in one namespace in /dev/shm and go away with one cleanup.
 fn file_prefix(prefix: &str) -> String {
-    let clean: String = prefix
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .take(40)
-        .collect();
-    format!("mca_{clean}_")
+    mca_blackboard::file_prefix(prefix)
 }
 
 impl Transport {
@@ -150,21 +140,7 @@ impl Transport {
     /// Returns the number of files removed.
     pub fn remove_idle_leftovers(&self) -> usize {
         self.cleanup_dead();
-        if !self.alive_nodes().is_empty() {
-            return 0;
-        }
-        let prefix = self.file_prefix();
-        let Ok(dir) = std::fs::read_dir("/dev/shm") else {
-            return 0;
-        };
-        dir.flatten()
-            .filter(|e| {
-                let n = e.file_name();
-                let n = n.to_string_lossy();
-                n.starts_with(&prefix) && n.ends_with(".global_mgmt")
-            })
-            .filter(|e| std::fs::remove_file(e.path()).is_ok())
-            .count()
+        mca_blackboard::BlackboardSet::remove_idle_leftovers(&self.prefix)
     }
 
     /// The pids of live nodes of this prefix with their names (for the launcher and admin tool).

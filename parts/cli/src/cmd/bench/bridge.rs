@@ -10,7 +10,7 @@
 
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -21,7 +21,7 @@ use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
 use mca_runtime::wiring::service_name;
 
-use super::{emit, unique_prefix};
+use super::{emit, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -59,34 +59,10 @@ pub fn tcp_echo(a: EchoArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-struct Peer(Child);
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) on our own, not yet reaped child.
-        unsafe {
-            libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM);
-        }
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn(args: &[&str]) -> anyhow::Result<Peer> {
-    let exe = std::env::current_exe()?;
-    let child = Command::new(exe)
-        .args(args)
-        .env("MCA_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .context("starting a benchmark peer")?;
-    Ok(Peer(child))
-}
-
 fn raw_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
     let l = TcpListener::bind("127.0.0.1:0")?;
     let addr = l.local_addr()?.to_string();
-    let _peer = spawn(&[
+    let _peer = spawn_peer(&[
         "bench",
         "tcp-echo",
         "--addr",
@@ -209,9 +185,9 @@ fn bridge_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
     let base = unique_prefix(&format!("bridge{bytes}"));
     let (pa, pb) = (format!("{base}-a"), format!("{base}-b"));
     let w = width.to_string();
-    let _echo = spawn(&["bench", "edge-echo", "--prefix", &pb, "--width", &w])?;
-    let _bridge_b = spawn(&["bridge", &path_s, "--host", "b", "--prefix", &pb])?;
-    let _bridge_a = spawn(&["bridge", &path_s, "--host", "a", "--prefix", &pa])?;
+    let _echo = spawn_peer(&["bench", "edge-echo", "--prefix", &pb, "--width", &w])?;
+    let _bridge_b = spawn_peer(&["bridge", &path_s, "--host", "b", "--prefix", &pb])?;
+    let _bridge_a = spawn_peer(&["bridge", &path_s, "--host", "a", "--prefix", &pa])?;
     let t = Transport::new(&pa)?;
     let node = t.node("bench-edge-ping")?;
     let mut publ = node.publisher(

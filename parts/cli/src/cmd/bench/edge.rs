@@ -2,16 +2,15 @@
 //! processes against the same ping-pong through `bench.ping` and `bench.echo` modules in two
 //! parts, both spinning. Targets: `ratio_p50` <= 1.10, `ratio_p99` <= 1.20.
 
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use mca_runtime::stats::percentile;
 use mca_runtime::{RunOptions, Transport, rawbench, run_part};
 
-use super::{emit, unique_prefix};
+use super::{emit, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -43,29 +42,6 @@ pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-struct Peer(Child);
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) on our own, not yet reaped child.
-        unsafe {
-            libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM);
-        }
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn(args: &[&str]) -> anyhow::Result<Peer> {
-    let exe = std::env::current_exe()?;
-    let child = Command::new(exe)
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .context("starting the benchmark peer")?;
-    Ok(Peer(child))
-}
-
 fn config(width: usize, rounds: usize) -> String {
     format!(
         r#"[system]
@@ -95,7 +71,7 @@ to = "ping.sensor_in"
 
 fn raw_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {
     let w = width.to_string();
-    let _peer = spawn(&["bench", "raw-echo", "--prefix", prefix, "--width", &w])?;
+    let _peer = spawn_peer(&["bench", "raw-echo", "--prefix", prefix, "--width", &w])?;
     let t = Transport::new(prefix)?;
     let rtts = rawbench::raw_ping(&t, width, a.warmup, a.rounds, Duration::from_secs(120))?;
     Ok(rtts)
@@ -110,7 +86,7 @@ fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u6
     let registry = crate::registry::registry()?;
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let path_s = path.display().to_string();
-    let _peer = spawn(&["part", &path_s, "echo", "--prefix", prefix])?;
+    let _peer = spawn_peer(&["part", &path_s, "echo", "--prefix", prefix])?;
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
         prefix: prefix.to_string(),

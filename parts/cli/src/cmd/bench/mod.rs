@@ -68,6 +68,34 @@ pub(crate) fn emit(json: bool, obj: &serde_json::Value) {
     }
 }
 
+/// A peer process of a benchmark (this binary with other arguments), stopped with SIGTERM and
+/// reaped when dropped.
+pub(crate) struct Peer(std::process::Child);
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        // SAFETY: kill(2) on our own, not yet reaped child.
+        unsafe {
+            libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts this binary with `args` as a benchmark peer (its own logs at warn level).
+pub(crate) fn spawn_peer(args: &[&str]) -> anyhow::Result<Peer> {
+    use anyhow::Context;
+    let exe = std::env::current_exe()?;
+    let child = std::process::Command::new(exe)
+        .args(args)
+        .env("MCA_LOG", "warn")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .context("starting a benchmark peer")?;
+    Ok(Peer(child))
+}
+
 /// A unique prefix per benchmark run so concurrent runs never meet.
 pub(crate) fn unique_prefix(what: &str) -> String {
     format!("bench-{what}-{}", std::process::id())
