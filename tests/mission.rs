@@ -128,6 +128,18 @@ fn say_stop_to_the_running_robot_demo() {
         std::time::Duration::from_secs(40),
     );
     assert!(started.is_some(), "mission did not start:\n{}", run.text());
+    // The skill objects of the running tasks came through the `skills` blackboard.
+    let bb = mca()
+        .args(["admin", "bb", "show", "skills", "--json", "--prefix", &p])
+        .output()
+        .expect("mca admin runs");
+    let bb: serde_json::Value = serde_json::from_slice(&bb.stdout).expect("bb json");
+    assert!(bb[0]["version"].as_u64().is_some_and(|v| v >= 1), "{bb}");
+    assert_eq!(
+        (bb[0]["writers"].as_u64(), bb[0]["readers"].as_u64()),
+        (Some(1), Some(1)),
+        "{bb}"
+    );
     let out = mca()
         .args(["say", "stop", "--prefix", &p])
         .output()
