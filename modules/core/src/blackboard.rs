@@ -85,5 +85,7 @@ pub fn write_pod<T: bytemuck::NoUninit>(
     w.write(&mut |area: &mut [u8]| {
         let n = src.len().min(area.len());
         area[..n].copy_from_slice(&src[..n]);
+        // `write` hands over an area with older bytes: a reader must not see them past the value.
+        area[n..].fill(0);
     })
 }

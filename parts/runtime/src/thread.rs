@@ -100,6 +100,8 @@ pub struct ThreadRunner {
     boards: Option<mca_blackboard::BlackboardSet>,
     /// A parameter changed since the last snapshot.
     params_changed: bool,
+    /// Per module: sensor-input runs, control-input runs, control-input runs from this thread.
+    run_sets: Vec<[Vec<InputRun>; 3]>,
 }
 
 impl ThreadRunner {
@@ -138,11 +140,28 @@ impl ThreadRunner {
         let slot_cache = vec![SlotData::default(); plan.slot_inputs.len()];
         let mut plan = plan;
         let boards = attach_blackboards(&mut plan, transport.prefix())?;
+        let run_sets = plan
+            .modules
+            .iter()
+            .map(|m| {
+                let of = |f: &dyn Fn(&InputRun) -> bool| {
+                    m.runs.iter().filter(|r| f(r)).cloned().collect::<Vec<_>>()
+                };
+                [
+                    of(&|r| r.kind == EdgeKind::SensorIn),
+                    of(&|r| r.kind == EdgeKind::ControlIn),
+                    of(&|r| {
+                        r.kind == EdgeKind::ControlIn && matches!(r.source, Source::Local { .. })
+                    }),
+                ]
+            })
+            .collect();
         Ok((
             ThreadRunner {
                 skip: vec![false; plan.modules.len()],
                 boards,
                 params_changed: true,
+                run_sets,
                 plan,
                 bufs,
                 pubs,
@@ -522,14 +541,19 @@ impl ThreadRunner {
     /// Copies a module's input runs of one kind from their sources and marks staleness.
     #[inline]
     fn gather(&mut self, li: usize, kind: EdgeKind, now: u64, local_only: bool) {
+        // Which runs apply was sorted out once at start (`run_sets`); most calls find none.
+        let set = match (kind, local_only) {
+            (EdgeKind::SensorIn, _) => 0,
+            (_, false) => 1,
+            (_, true) => 2,
+        };
+        if self.run_sets[li][set].is_empty() {
+            return;
+        }
         let k = kind.index();
         let mut dst = std::mem::take(&mut self.bufs[li].edge[k]);
         let mut stale = std::mem::take(&mut self.bufs[li].stale[k]);
-        let runs: &[InputRun] = &self.plan.modules[li].runs;
-        for r in runs
-            .iter()
-            .filter(|r| r.kind == kind && (!local_only || matches!(r.source, Source::Local { .. })))
-        {
+        for r in &self.run_sets[li][set] {
             let (src, stamp): (Option<&[f64]>, u64) = match r.source {
                 Source::Local { module, kind } => {
                     let b = &self.bufs[module];
