@@ -198,3 +198,56 @@ fn admin_set_file_reloads_the_dfa_and_refuses_a_broken_one() {
     drop(run);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `config/language-demo.toml` end to end: the simulated sensor's prismatic2 gesture goes
+/// through the recogniser and the DFA, `language.to_planner` logs the grasp it passes on, and
+/// the task planner in the other part counts a command seen on its `tac_*` channel.
+#[test]
+fn the_language_demo_brings_a_tactile_grasp_to_the_planner() {
+    use crate::util::{Launch, prefix};
+    use std::time::{Duration, Instant};
+
+    let config = root().join("config/language-demo.toml");
+    let p = prefix("language-demo");
+    let run = Launch::start(&config.display().to_string(), &p, &["--duration", "12"]);
+    let passed = run.wait_for(
+        "language command passed to the planner",
+        Duration::from_secs(30),
+    );
+    let line = match passed {
+        Some(l) => l,
+        None => panic!("no command reached the planner channel:\n{}", run.text()),
+    };
+    assert!(line.contains("command=\"grasp\""), "{line}");
+    assert!(line.contains("kind=1.0"), "a task, not a stop: {line}");
+
+    let seen = || -> f64 {
+        let out = mca()
+            .args([
+                "admin",
+                "show",
+                "planner.sensor_out.tac_seen",
+                "--json",
+                "--prefix",
+                &p,
+            ])
+            .output();
+        out.ok()
+            .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
+            .and_then(|v| v["element"]["value"].as_f64())
+            .unwrap_or(0.0)
+    };
+    let until = Instant::now() + Duration::from_secs(10);
+    let mut value = seen();
+    while value < 1.0 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(200));
+        value = seen();
+    }
+    assert!(
+        value >= 1.0,
+        "planner saw no tac_* command:\n{}",
+        run.text()
+    );
+    let (code, out) = run.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{out}");
+}

@@ -14,6 +14,8 @@
 //!   (`mca-symbols`): symbol ids by name, finished entries as `Input`s, contacts as finger samples.
 //! * [`modules`] wraps both as the module types `language.dfa` and `language.direct`;
 //!   [`word`] reads and runs the words typed to `mca language run`.
+//! * [`bridge_modules`] puts the language into the system: `language.from_tactile` (tactile
+//!   recogniser symbols in) and `language.to_planner` (commands out on the planner's `tac_*`).
 //!
 //! ```
 //! use mca_language::{Dfa, Event, Input, Interpreter, Scales, Symbol};
@@ -27,6 +29,7 @@
 //! assert_eq!(run.state(), 0); // a final state returns to START
 //! ```
 
+pub mod bridge_modules;
 pub mod command;
 mod dfa;
 mod direct;

@@ -55,8 +55,9 @@ use crate::symbol::{Symbol, SymbolId, SymbolKey, SymbolParams};
 /// parameter replaces it without recompiling.
 pub const PROJECT_DFA: &str = include_str!("../../../config/language/tactile.dfa");
 
-/// Registers `language.dfa` and `language.direct`.
+/// Registers `language.dfa`, `language.direct` and the translators of [`crate::bridge_modules`].
 pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
+    crate::bridge_modules::register(r)?;
     r.register(ModuleDescriptor {
         type_name: "language.dfa",
         doc: "tactile language: recognised symbols and strokes in, robot commands out (DFA file)",
