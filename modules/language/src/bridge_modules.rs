@@ -95,56 +95,12 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
     })
 }
 
-/// `tactile.recognizer` sensor_out, in its order.
-pub const TACTILE_IN: [&str; 15] = [
-    "symbol",
-    "seq",
-    "active",
-    "fingers",
-    "pressure",
-    "duration",
-    "speed",
-    "length",
-    "direction",
-    "arc_angle",
-    "spread_start",
-    "spread_end",
-    "size",
-    "x",
-    "y",
-];
-
-/// `language.dfa` sensor_in, in its order.
-pub const LANGUAGE_IN: [&str; 11] = [
-    "symbol",
-    "symbol_seq",
-    "pressure",
-    "speed",
-    "length",
-    "direction",
-    "angle",
-    "contacts",
-    "x",
-    "y",
-    "contact_pressure",
-];
-
-/// `language.dfa` control_out, in its order.
-pub const COMMAND_IN: [&str; 13] = [
-    "command",
-    "command_seq",
-    "a0",
-    "a1",
-    "a2",
-    "a3",
-    "a4",
-    "a5",
-    "priority",
-    "mode",
-    "state",
-    "error_seq",
-    "error_symbol",
-];
+/// `language.dfa` sensor_in, in its order: the DFA module's own declaration.
+pub use crate::modules::DFA_IN as LANGUAGE_IN;
+/// `language.dfa` control_out, in its order: the DFA module's own declaration.
+pub use crate::modules::DFA_OUT as COMMAND_IN;
+/// `tactile.recognizer` sensor_out, in its order: the recogniser's own declaration.
+pub use mca_tactile::modules::SYMBOL_OUT as TACTILE_IN;
 
 /// Every kind the recogniser sends; it has no `from_id`, so the ids are matched here.
 fn tactile_kind(id: f64) -> Option<SymbolKind> {

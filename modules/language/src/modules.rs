@@ -135,7 +135,8 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
     })
 }
 
-const DFA_IN: [&str; 11] = [
+/// The `language.dfa` sensor_in element names, in order.
+pub const DFA_IN: [&str; 11] = [
     "symbol",
     "symbol_seq",
     "pressure",
@@ -148,7 +149,8 @@ const DFA_IN: [&str; 11] = [
     "y",
     "contact_pressure",
 ];
-const DFA_OUT: [&str; 13] = [
+/// The `language.dfa` control_out element names, in order.
+pub const DFA_OUT: [&str; 13] = [
     "command",
     "command_seq",
     "a0",

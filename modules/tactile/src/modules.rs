@@ -557,7 +557,8 @@ fn recognizer_config(
     ))
 }
 
-const SYMBOL_OUT: [&str; 15] = [
+/// The `tactile.recognizer` sensor_out element names, in order (translators wire against it).
+pub const SYMBOL_OUT: [&str; 15] = [
     "symbol",
     "seq",
     "active",

@@ -21,7 +21,7 @@ use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
 use mca_runtime::wiring::service_name;
 
-use super::{emit, spawn_peer, unique_prefix};
+use super::{emit, ping_echo_toml, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -107,22 +107,8 @@ cycle = "input"
 host = "b"
 [parts.echo.threads.main]
 cycle = "input"
-[modules.ping]
-type = "bench.ping"
-part = "ping"
-params = {{ width = {width}, rounds = {rounds} }}
-[modules.echo]
-type = "bench.echo"
-part = "echo"
-params = {{ width = {width} }}
-[[edges]]
-from = "ping.control_out"
-to = "echo.control_in"
-[[edges]]
-from = "echo.sensor_out"
-to = "ping.sensor_in"
 "#
-    ))
+    ) + &ping_echo_toml(width, rounds))
 }
 
 /// The echo end of the bridged case: answers each new sample on `ping.control_out` with a copy on

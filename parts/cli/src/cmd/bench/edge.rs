@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use mca_runtime::stats::percentile;
 use mca_runtime::{RunOptions, Transport, rawbench, run_part};
 
-use super::{emit, spawn_peer, unique_prefix};
+use super::{emit, ping_echo_toml, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -43,30 +43,14 @@ pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn config(width: usize, rounds: usize) -> String {
-    format!(
-        r#"[system]
+    let parts = r#"[system]
 name = "bench-edge"
 [parts.ping.threads.main]
 cycle = "input"
 [parts.echo.threads.main]
 cycle = "input"
-[modules.ping]
-type = "bench.ping"
-part = "ping"
-params = {{ width = {width}, rounds = {rounds} }}
-
-[modules.echo]
-type = "bench.echo"
-part = "echo"
-params = {{ width = {width} }}
-[[edges]]
-from = "ping.control_out"
-to = "echo.control_in"
-[[edges]]
-from = "echo.sensor_out"
-to = "ping.sensor_in"
-"#
-    )
+"#;
+    parts.to_string() + &ping_echo_toml(width, rounds)
 }
 
 fn raw_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {

@@ -96,6 +96,28 @@ pub(crate) fn spawn_peer(args: &[&str]) -> anyhow::Result<Peer> {
     Ok(Peer(child))
 }
 
+/// The two benchmark modules and their edges (`bench.ping` in part `ping`, `bench.echo` in part
+/// `echo`), appended by each benchmark to its own system, parts and hosts.
+pub(crate) fn ping_echo_toml(width: usize, rounds: usize) -> String {
+    format!(
+        r#"[modules.ping]
+type = "bench.ping"
+part = "ping"
+params = {{ width = {width}, rounds = {rounds} }}
+[modules.echo]
+type = "bench.echo"
+part = "echo"
+params = {{ width = {width} }}
+[[edges]]
+from = "ping.control_out"
+to = "echo.control_in"
+[[edges]]
+from = "echo.sensor_out"
+to = "ping.sensor_in"
+"#
+    )
+}
+
 /// A unique prefix per benchmark run so concurrent runs never meet.
 pub(crate) fn unique_prefix(what: &str) -> String {
     format!("bench-{what}-{}", std::process::id())
