@@ -199,7 +199,7 @@ fn sigterm_stops_parts_in_order() {
 fn launch_without_config_runs_the_embedded_default_from_any_directory() {
     let p = prefix("embedded");
     let out = mca()
-        .args(["launch", "--duration", "2", "--prefix", &p])
+        .args(["launch", "--no-script", "--duration", "4", "--prefix", &p])
         .current_dir(std::env::temp_dir())
         .output()
         .expect("runs");
@@ -209,6 +209,18 @@ fn launch_without_config_runs_the_embedded_default_from_any_directory() {
         "{text}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    assert!(text.contains("system 'robot-system'"), "{text}");
+    for part in ["tactile", "language", "robot", "planning", "dialog"] {
+        assert!(text.contains(&format!("started part {part}")), "{part}: {text}");
+    }
+    // The framework's own example stays embedded too.
+    let out = mca()
+        .args(["launch", "embedded:demo.toml", "--duration", "2", "--prefix", &p])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
     assert!(text.contains("system 'demo'"), "{text}");
     assert!(text.contains("started part plant"), "{text}");
 }

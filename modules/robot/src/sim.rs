@@ -68,7 +68,7 @@ impl SimRobot {
         w.place(ObjectKind::Bottle, 0.72, 0.02);
         w.place(ObjectKind::Cup, 0.60, -0.45);
         w.place(ObjectKind::Plate, 0.45, 0.35);
-        w.place(ObjectKind::Pot, 0.85, 0.35);
+        w.place(ObjectKind::Pot, 0.58, 0.18);
         SimRobot::new(w)
     }
 

@@ -10,6 +10,26 @@ use mca_config::{MemLoader, System};
 const EMBEDDED: &[(&str, &str)] = &[
     ("default.toml", include_str!("../../../config/default.toml")),
     ("demo.toml", include_str!("../../../config/demo.toml")),
+    (
+        "robot-system.toml",
+        include_str!("../../../config/robot-system.toml"),
+    ),
+    (
+        "system/tactile.toml",
+        include_str!("../../../config/system/tactile.toml"),
+    ),
+    (
+        "system/robot.toml",
+        include_str!("../../../config/system/robot.toml"),
+    ),
+    (
+        "system/planning.toml",
+        include_str!("../../../config/system/planning.toml"),
+    ),
+    (
+        "system/dialog.toml",
+        include_str!("../../../config/system/dialog.toml"),
+    ),
 ];
 
 /// A config named on the command line: a path, or `embedded:NAME`.
@@ -60,6 +80,56 @@ impl ConfigSpec {
             .map_err(|e| anyhow::anyhow!("{e}"))
             .with_context(|| format!("invalid config {}", self.to_arg()))
     }
+}
+
+/// Applies `MODULE.PARAM=VALUE` overrides from the command line (`mca launch --set`, passed on
+/// to every part), checked like config values. A value that would change the module's edges is
+/// refused: the wiring was checked against the config's values.
+pub fn apply_overrides(sys: &mut System, sets: &[String]) -> anyhow::Result<()> {
+    if sets.is_empty() {
+        return Ok(());
+    }
+    let registry = crate::registry::registry()?;
+    for s in sets {
+        let (path, value) = s
+            .split_once('=')
+            .with_context(|| format!("--set {s}: expected MODULE.PARAM=VALUE"))?;
+        let (module, param) = path
+            .split_once('.')
+            .with_context(|| format!("--set {s}: expected MODULE.PARAM=VALUE"))?;
+        let names: Vec<String> = sys.modules.iter().map(|m| m.name.clone()).collect();
+        let m = sys
+            .modules
+            .iter_mut()
+            .find(|m| m.name == module)
+            .with_context(|| {
+                format!(
+                    "--set {s}: no module '{module}' in the system (modules: {})",
+                    names.join(", ")
+                )
+            })?;
+        let kind = m
+            .params
+            .specs()
+            .iter()
+            .find(|p| p.name == param)
+            .map(|p| p.kind)
+            .with_context(|| format!("--set {s}: module '{module}' has no parameter '{param}'"))?;
+        let v = mca_core::ParamValue::parse(kind, value)
+            .map_err(|e| anyhow::anyhow!("--set {s}: {e}"))?;
+        m.params
+            .set(param, v)
+            .map_err(|e| anyhow::anyhow!("--set {s}: {e}"))?;
+        let built = registry
+            .build(&m.type_name, &m.params)
+            .map_err(|e| anyhow::anyhow!("--set {s}: {e}"))?;
+        if built.interface() != m.interface {
+            anyhow::bail!(
+                "--set {s}: this value changes the edges of '{module}'; set it in the config file"
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The default iceoryx2 service prefix: `MCA_PREFIX` or `mca`.

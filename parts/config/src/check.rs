@@ -785,7 +785,31 @@ fn check_edge(
         }
     };
     let (fk, fpos) = from;
-    let (tk, tpos) = to;
+    let (tk, mut tpos) = to;
+    if e.by_name {
+        if e.from.get_ref().split('.').count() != 2 || e.to.get_ref().split('.').count() != 2 {
+            ck.invalid(
+                from_loc,
+                "by_name needs whole edges on both sides (MODULE.EDGE, no element)".to_string(),
+            );
+            return;
+        }
+        tpos = Vec::with_capacity(fpos.len());
+        for f in &fpos {
+            let Some(r) = f.first() else { continue };
+            let Some(name) = sys.modules[r.module].interface.edge(r.kind).names().nth(r.element)
+            else {
+                continue;
+            };
+            match resolve(sys, raw_groups, &format!("{}.{name}", e.to.get_ref()), 0) {
+                Ok((_, p)) => tpos.extend(p),
+                Err(k) => {
+                    ck.err(to_loc.clone(), k);
+                    return;
+                }
+            }
+        }
+    }
     if !fk.is_output() {
         ck.invalid(
             from_loc,

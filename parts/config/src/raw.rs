@@ -152,4 +152,8 @@ pub struct RawEdge {
     pub delay: bool,
     /// Age after which the consumer reports the input stale; default three producer cycles.
     pub stale_after: Option<Spanned<String>>,
+    /// Whole edges: match the producer's elements to the consumer's elements of the same name,
+    /// so an edge can feed part of a wider input (the consumer may have more elements).
+    #[serde(default)]
+    pub by_name: bool,
 }

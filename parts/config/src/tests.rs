@@ -245,3 +245,17 @@ fn every_error_is_reported_not_only_the_first() {
     );
     assert_eq!(e.0.len(), 2, "{e}");
 }
+
+#[test]
+fn by_name_matches_elements_of_the_same_name() {
+    let extra = "[modules.sup]\ntype = \"demo.supervisor\"\npart = \"b\"\n[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"pid.sensor_in\"\nby_name = true\n";
+    let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).unwrap();
+    assert_eq!(sys.connections[0].pairs, vec![(0, 0), (1, 1)]);
+    // The supervisor reads only `position`: a plant velocity has nowhere to go.
+    let extra = "[modules.sup]\ntype = \"demo.supervisor\"\npart = \"b\"\n[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"sup.sensor_in\"\nby_name = true\n";
+    let msg = errors(extra).to_string();
+    assert!(msg.contains("sup.sensor_in.velocity"), "{msg}");
+    let extra = "[[edges]]\nfrom = \"plant.sensor_out.position\"\nto = \"pid.sensor_in\"\nby_name = true\n";
+    let msg = errors(extra).to_string();
+    assert!(msg.contains("by_name needs whole edges"), "{msg}");
+}

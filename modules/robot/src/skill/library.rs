@@ -23,7 +23,7 @@ const SHAKE: [f64; 3] = [0.55, -0.15, -0.10];
 /// Where water is poured from the pot.
 const POUR: [f64; 3] = [0.55, 0.10, -0.10];
 /// Where the pot goes when pouring is rolled back (its place on the counter).
-const POT_HOME: [f64; 3] = [0.85, 0.35, TABLE_Z + 0.15];
+const POT_HOME: [f64; 3] = [0.58, 0.18, TABLE_Z + 0.15];
 /// Default grip force when a request gives none, newtons.
 const DEFAULT_FORCE: f64 = 10.0;
 /// Longest direct-control move a request may ask for, metres.

@@ -1,13 +1,21 @@
 //! `mca launch [CONFIG]`: start every part of this host as its own process, prefix their logs,
 //! restart them per policy, and on Ctrl-C, SIGTERM or `--duration` stop them in order and remove
 //! what iceoryx2 left behind.
+//!
+//! Without a config it runs the default robot system and plays the scripted demonstration on it
+//! ([`crate::demo`]): part logs then go to the run folder's `run.log` and the terminal shows the
+//! demonstration's progress and summary.
 
-use std::io::{BufRead, BufReader, Read};
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
+
+use anyhow::Context;
 
 use mca_config::{Part, RestartPolicy};
 use mca_runtime::Transport;
@@ -27,6 +35,103 @@ pub struct Args {
     /// Start only the parts of this host (parts without a host run everywhere).
     #[arg(long)]
     host: Option<String>,
+    /// Play this demonstration script (`embedded` = the built-in one, the default without a config).
+    #[arg(long, value_name = "FILE")]
+    script: Option<String>,
+    /// Run the default system without its demonstration.
+    #[arg(long, conflicts_with_all = ["script", "interactive"])]
+    no_script: bool,
+    /// Keep running and let the user talk to the dialog manager and draw on the simulated pad.
+    #[arg(long, conflicts_with = "script")]
+    interactive: bool,
+    /// Run folder for the log, the summary and the plots (default: ./mca-run-YYYYMMDD-HHMMSS).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Override a module parameter: MODULE.PARAM=VALUE (repeatable; passed to every part).
+    #[arg(long = "set", value_name = "MODULE.PARAM=VALUE")]
+    sets: Vec<String>,
+}
+
+/// Where the launcher's and the parts' lines go: the terminal, and the run log when there is one.
+struct Sink {
+    log: Option<Mutex<File>>,
+    /// A demonstration owns the terminal: routine lines go to the log only.
+    quiet: bool,
+}
+
+static SINK: OnceLock<Sink> = OnceLock::new();
+
+fn emit(line: &str, important: bool) {
+    let sink = SINK.get();
+    if let Some(Some(log)) = sink.map(|s| s.log.as_ref())
+        && let Ok(mut f) = log.lock()
+    {
+        let _ = writeln!(f, "{line}");
+    }
+    if important || !sink.is_some_and(|s| s.quiet) {
+        println!("{line}");
+    }
+}
+
+/// Writes the demonstration's progress to the terminal and the run log.
+struct Progress;
+
+impl Write for Progress {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if let Some(Some(log)) = SINK.get().map(|s| s.log.as_ref())
+            && let Ok(mut f) = log.lock()
+        {
+            f.write_all(buf)?;
+        }
+        std::io::stdout().write_all(buf)?;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stdout().flush()
+    }
+}
+
+enum Driver {
+    None,
+    Script(crate::demo::script::Script),
+    Interactive,
+}
+
+fn run_folder(out: Option<PathBuf>) -> anyhow::Result<PathBuf> {
+    let dir = match out {
+        Some(d) => d,
+        None => {
+            // Local time is not needed: a sortable UTC stamp names the folder.
+            let secs = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            let (d, t) = (secs / 86_400, secs % 86_400);
+            let (y, m, day) = civil_from_days(d as i64);
+            PathBuf::from(format!(
+                "mca-run-{y:04}{m:02}{day:02}-{:02}{:02}{:02}",
+                t / 3600,
+                t / 60 % 60,
+                t % 60
+            ))
+        }
+    };
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create run folder {}", dir.display()))?;
+    Ok(std::path::absolute(&dir).unwrap_or(dir))
+}
+
+/// Days since 1970-01-01 to (year, month, day), proleptic Gregorian (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
 /// How long a part gets to stop after SIGTERM before it is killed.
@@ -48,7 +153,48 @@ struct Managed {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = ConfigSpec::parse(args.config.as_deref());
-    let sys = spec.load()?;
+    let mut sys = spec.load()?;
+    let driver = if args.interactive {
+        Driver::Interactive
+    } else {
+        match (&args.script, args.config.is_none() && !args.no_script) {
+            (Some(s), _) if s == "embedded" => Driver::Script(
+                crate::demo::script::parse(crate::demo::script::EMBEDDED, "embedded:demo/script.toml")
+                    .map_err(anyhow::Error::msg)?,
+            ),
+            (Some(s), _) => {
+                Driver::Script(crate::demo::script::load(Path::new(s)).map_err(anyhow::Error::msg)?)
+            }
+            (None, true) => Driver::Script(
+                crate::demo::script::parse(crate::demo::script::EMBEDDED, "embedded:demo/script.toml")
+                    .map_err(anyhow::Error::msg)?,
+            ),
+            (None, false) => Driver::None,
+        }
+    };
+    let mut sets = args.sets.clone();
+    let folder = match &driver {
+        Driver::None => None,
+        _ => Some(run_folder(args.out.clone())?),
+    };
+    let mut record_file = None;
+    if let (Driver::Script(script), Some(folder)) = (&driver, &folder)
+        && let Some(m) = &script.demo.record
+    {
+        let f = folder.join("proactive-run.csv");
+        sets.push(format!("{m}.record={}", f.display()));
+        record_file = Some(f);
+    }
+    crate::system::apply_overrides(&mut sys, &sets)?;
+    let _ = SINK.set(Sink {
+        log: match &folder {
+            Some(f) => Some(Mutex::new(File::create(f.join("run.log")).with_context(
+                || format!("cannot create {}", f.join("run.log").display()),
+            )?)),
+            None => None,
+        },
+        quiet: matches!(driver, Driver::Script(_) | Driver::Interactive),
+    });
     let prefix = args.prefix.unwrap_or_else(default_prefix);
     let transport = Transport::new(&prefix)?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -113,13 +259,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .map(|d| format!(", stopping after {d} s"))
             .unwrap_or_default()
     ));
+    if let Some(f) = &folder {
+        emit(&format!("[launch] run folder {}", f.display()), true);
+    }
     let deadline = args
         .duration
         .map(|d| Instant::now() + Duration::from_secs_f64(d));
+    let part_names: Vec<String> = parts
+        .iter()
+        .filter(|m| m.bridge_host.is_none())
+        .map(|m| m.part.name.clone())
+        .collect();
+    let driver_done = Arc::new(AtomicBool::new(false));
+    let driver_thread = spawn_driver(driver, &prefix, &part_names, stop.clone(), driver_done.clone());
 
-    while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
+    while !stop.load(Ordering::Relaxed)
+        && !driver_done.load(Ordering::Relaxed)
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
         for m in &mut parts {
-            supervise(m, &config_arg, &prefix, &transport);
+            supervise(m, &config_arg, &prefix, &sets, &transport);
         }
         if parts
             .iter()
@@ -130,6 +289,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+
+    // The demonstration gathers its figures while the parts still run: let it finish first.
+    stop.store(true, Ordering::Relaxed);
+    let outcome = driver_thread.and_then(|t| t.join().ok()).flatten();
 
     // Stop upper parts first (the reverse of the config order), so lower parts see their
     // commands go stale and reach their safe state while still running.
@@ -145,28 +308,121 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     transport.remove_idle_leftovers();
     let failures: u32 = parts.iter().map(|m| m.failures).sum();
+    let mut part_lines = Vec::new();
     for m in &parts {
-        say(&format!(
+        let l = format!(
             "part {}: {} failure(s), {} restart(s){}",
             m.part.name,
             m.failures,
             m.restarts,
             if m.gave_up { ", gave up" } else { "" }
-        ));
+        );
+        say(&l);
+        part_lines.push(l);
     }
-    Ok(if failures > 0 {
+    let mut demo_failed = false;
+    if let (Some(o), Some(folder)) = (&outcome, &folder) {
+        demo_failed = !o.all_passed();
+        finish_demo(o, folder, record_file.as_deref(), &part_lines);
+    }
+    Ok(if failures > 0 || demo_failed {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
     })
 }
 
+/// Writes the summary (terminal, `summary.txt`, `summary.json`) and the proactive plots.
+fn finish_demo(
+    o: &crate::demo::Outcome,
+    folder: &Path,
+    record: Option<&Path>,
+    part_lines: &[String],
+) {
+    let mut files = vec!["run.log".to_string()];
+    if let Some(run) = record {
+        match crate::demo::plot_proactive(run, folder) {
+            Ok(written) => {
+                files.push("proactive-run.csv".into());
+                files.extend(
+                    written
+                        .iter()
+                        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())),
+                );
+            }
+            Err(e) => emit(&format!("[launch] no proactive plots: {e:#}"), true),
+        }
+    }
+    let text = crate::demo::summary_text(o, folder, part_lines);
+    let mut json = crate::demo::summary_json(o, folder);
+    files.extend(["summary.txt".to_string(), "summary.json".to_string()]);
+    json["files"] = serde_json::json!(files);
+    let _ = std::fs::write(folder.join("summary.txt"), &text);
+    let _ = std::fs::write(
+        folder.join("summary.json"),
+        serde_json::to_string_pretty(&json).unwrap_or_default(),
+    );
+    for l in text.lines() {
+        emit(l, true);
+    }
+    emit(&format!("  files: {}", files.join(", ")), true);
+}
+
+/// Starts the demonstration or the interactive console on its own thread. It returns the
+/// outcome (scripts only) and sets `done` when it ends, which ends the launch.
+fn spawn_driver(
+    driver: Driver,
+    prefix: &str,
+    parts: &[String],
+    stop: Arc<AtomicBool>,
+    done: Arc<AtomicBool>,
+) -> Option<std::thread::JoinHandle<Option<crate::demo::Outcome>>> {
+    let prefix = prefix.to_string();
+    let parts = parts.to_vec();
+    match driver {
+        Driver::None => None,
+        Driver::Script(script) => Some(std::thread::spawn(move || {
+            let result = (|| -> anyhow::Result<crate::demo::Outcome> {
+                let mut d = crate::demo::Director::new(&prefix, &script, &stop, Box::new(Progress))?;
+                d.wait_ready(&parts, Duration::from_secs(30))?;
+                Ok(d.play())
+            })();
+            done.store(true, Ordering::Relaxed);
+            match result {
+                Ok(o) => Some(o),
+                Err(e) => {
+                    emit(&format!("[launch] demonstration failed: {e:#}"), true);
+                    Some(crate::demo::Outcome {
+                        failed_step: Some(format!("{e:#}")),
+                        ..Default::default()
+                    })
+                }
+            }
+        })),
+        Driver::Interactive => {
+            // Not joined: it may sit in a blocking read of the terminal when the run ends.
+            std::thread::spawn(move || {
+                if let Err(e) = crate::demo::interactive::run(&prefix, &parts, &stop) {
+                    emit(&format!("[launch] {e:#}"), true);
+                }
+                done.store(true, Ordering::Relaxed);
+            });
+            None
+        }
+    }
+}
+
 fn say(msg: &str) {
-    println!("[launch] {msg}");
+    emit(&format!("[launch] {msg}"), false);
+}
+
+/// Lines a demonstration's user must see too: a part failed or restarts.
+fn alert(msg: &str) {
+    emit(&format!("[launch] {msg}"), true);
 }
 
 /// Starts a due part, reaps an ended one and schedules its restart per policy.
-fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport) {
+fn supervise(m: &mut Managed, config: &str, prefix: &str, sets: &[String], transport: &Transport) {
     if let Some(child) = &mut m.child {
         match child.try_wait() {
             Ok(None) => return,
@@ -177,7 +433,11 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
                     (None, Some(s)) => format!("signal {s}"),
                     _ => "unknown status".into(),
                 };
-                say(&format!("part {} ended ({how})", m.part.name));
+                if failed {
+                    alert(&format!("part {} ended ({how})", m.part.name));
+                } else {
+                    say(&format!("part {} ended ({how})", m.part.name));
+                }
                 m.child = None;
                 if failed {
                     m.failures += 1;
@@ -191,7 +451,7 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
                 };
                 if restart && m.restarts < m.part.max_restarts {
                     m.restarts += 1;
-                    say(&format!(
+                    alert(&format!(
                         "restarting {} in {} ms (restart {} of {})",
                         m.part.name,
                         m.backoff.as_millis(),
@@ -216,10 +476,15 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
         return;
     }
     if m.next_start.is_some_and(|t| Instant::now() >= t) {
-        let args: Vec<&str> = match &m.bridge_host {
+        let mut args: Vec<&str> = match &m.bridge_host {
             Some(h) => vec!["bridge", config, "--host", h, "--prefix", prefix],
             None => vec!["part", config, &m.part.name, "--prefix", prefix],
         };
+        if m.bridge_host.is_none() {
+            for s in sets {
+                args.extend(["--set", s]);
+            }
+        }
         match spawn(&m.part.name, &args) {
             Ok(child) => {
                 say(&format!(
@@ -231,7 +496,7 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, transport: &Transport)
                 m.next_start = None;
             }
             Err(e) => {
-                say(&format!("cannot start part {}: {e}", m.part.name));
+                alert(&format!("cannot start part {}: {e}", m.part.name));
                 m.failures += 1;
                 m.next_start = None;
             }
@@ -265,7 +530,7 @@ fn forward(part: &str, stream: impl Read + Send + 'static) {
     std::thread::spawn(move || {
         for line in BufReader::new(stream).lines() {
             match line {
-                Ok(l) => println!("{tag} {l}"),
+                Ok(l) => emit(&format!("{tag} {l}"), false),
                 Err(_) => break,
             }
         }

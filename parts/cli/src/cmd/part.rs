@@ -21,11 +21,15 @@ pub struct Args {
     /// Stop after this many seconds.
     #[arg(long)]
     duration: Option<f64>,
+    /// Override a module parameter: MODULE.PARAM=VALUE (repeatable).
+    #[arg(long = "set", value_name = "MODULE.PARAM=VALUE")]
+    sets: Vec<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     init_logging();
-    let sys = ConfigSpec::parse(Some(&args.config)).load()?;
+    let mut sys = ConfigSpec::parse(Some(&args.config)).load()?;
+    crate::system::apply_overrides(&mut sys, &args.sets)?;
     let registry = crate::registry::registry()?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
