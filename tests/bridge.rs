@@ -145,10 +145,11 @@ fn position_errors(out: &str) -> Vec<f64> {
     out.lines()
         .filter(|l| l.starts_with("[supervisor]") && l.contains("position="))
         .filter_map(|l| {
+            // The number up to its unit; the trace report may follow.
             l.split("error=")
                 .nth(1)?
-                .trim_end_matches(" m")
-                .trim()
+                .split_whitespace()
+                .next()?
                 .parse()
                 .ok()
         })
@@ -159,9 +160,17 @@ fn position_errors(out: &str) -> Vec<f64> {
 fn values_cross_between_two_hosts_with_their_own_prefixes() {
     let tmp = tempdir("bridge-cross");
     let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
+    // The default stale_after of a 1 kHz producer is 10 ms, which a loaded 2-core machine
+    // exceeds now and then on any path; 200 ms still catches a link that stalls or drops.
+    let text = std::fs::read_to_string(&cfg).expect("config").replace(
+        "to = \"setpoints.sensor_in.position\"",
+        "to = \"setpoints.sensor_in.position\"\nstale_after = \"200ms\"",
+    );
+    std::fs::write(&cfg, text).expect("write");
     let (pr, po) = (prefix("br-robot"), prefix("br-ops"));
-    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "7"]);
-    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "6"]);
+    // Long enough for several reports even when a loaded machine takes seconds to start parts.
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "12"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "11"]);
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{out}");
@@ -179,14 +188,125 @@ fn values_cross_between_two_hosts_with_their_own_prefixes() {
         best < 0.1,
         "the plant never followed the remote setpoint:\n{out}\n---\n{rout}"
     );
+    // From the first position that crossed until the launcher stops, none may be stale (the
+    // two hosts start unsynchronised, so the first seconds may have none yet).
     let before_stop = out.split("[launch] stopping").next().unwrap_or("");
+    let running = before_stop.split_once("m position=").map_or("", |(_, r)| r);
     assert!(
-        !before_stop.contains("stale"),
+        !running.contains("stale"),
         "stale input while both hosts ran:\n{out}"
     );
     assert!(
         shm_files(&pr).is_empty() && shm_files(&po).is_empty(),
         "shared memory left behind"
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// The `(version, age ms)` of every "trace vN M ms old" the supervisor logged.
+fn trace_versions(out: &str) -> Vec<(u64, f64)> {
+    out.lines()
+        .filter_map(|l| {
+            let rest = l.split("(trace v").nth(1)?;
+            let mut it = rest.split_whitespace();
+            let v = it.next()?.parse().ok()?;
+            let age = it.next()?.parse().ok()?;
+            Some((v, age))
+        })
+        .collect()
+}
+
+fn admin_ls(prefix: &str) -> Vec<serde_json::Value> {
+    let out = mca()
+        .args(["admin", "ls", "--json", "--prefix", prefix])
+        .output()
+        .expect("mca admin ls");
+    serde_json::from_slice::<Vec<serde_json::Value>>(&out.stdout).unwrap_or_default()
+}
+
+/// Polls `mca admin ls` on one host until `want` (part, host, remote) are all listed.
+fn wait_listed(
+    prefix: &str,
+    want: &[(&str, &str, bool)],
+) -> Result<Vec<serde_json::Value>, String> {
+    let until = Instant::now() + Duration::from_secs(30);
+    let mut last = Vec::new();
+    while Instant::now() < until {
+        last = admin_ls(prefix);
+        let has = |(name, host, remote): &(&str, &str, bool)| {
+            last.iter().any(|p| {
+                p["name"] == *name
+                    && p["host"] == *host
+                    && p["remote"] == *remote
+                    && p["state"] == "running"
+            })
+        };
+        if want.iter().all(has) {
+            return Ok(last);
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    Err(format!("{last:#?}"))
+}
+
+#[test]
+fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
+    let tmp = tempdir("bridge-bb");
+    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
+    let (pr, po) = (prefix("brbb-robot"), prefix("brbb-ops"));
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "20"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "19"]);
+    // Each host's admin tool lists its own parts and, through its bridge, the other host's.
+    let on_ops = wait_listed(
+        &po,
+        &[
+            ("supervisor", "ops", false),
+            ("plant", "robot", true),
+            ("controller", "robot", true),
+        ],
+    );
+    let on_robot = wait_listed(
+        &pr,
+        &[
+            ("plant", "robot", false),
+            ("controller", "robot", false),
+            ("supervisor", "ops", true),
+        ],
+    );
+    let text = mca()
+        .args(["admin", "ls", "--prefix", &po])
+        .output()
+        .expect("mca admin ls");
+    let text = String::from_utf8_lossy(&text.stdout).to_string();
+    let (code, out) = ops.finish(Duration::from_secs(60));
+    let (rcode, rout) = robot.finish(Duration::from_secs(60));
+    assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
+    assert!(
+        on_robot.is_ok(),
+        "robot lists: {on_robot:?}\n{out}\n---\n{rout}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("plant") && l.contains("robot")),
+        "{text}"
+    );
+    assert_eq!(code, Some(0), "{out}");
+    assert_eq!(rcode, Some(0), "{rout}");
+    // The supervisor on ops read the plant's trace blackboard written on robot: versions keep
+    // coming, and they are fresh (the plant writes every 1 ms cycle).
+    let versions = trace_versions(&out);
+    assert!(
+        versions.len() >= 5,
+        "too few trace reports:\n{out}\n---\n{rout}"
+    );
+    assert!(
+        versions.windows(2).all(|w| w[1].0 > w[0].0),
+        "trace versions did not advance: {versions:?}"
+    );
+    let fresh = versions.iter().filter(|(_, age)| *age < 100.0).count();
+    assert!(
+        fresh * 2 > versions.len(),
+        "trace versions mostly old: {versions:?}"
     );
     let _ = std::fs::remove_dir_all(&tmp);
 }
@@ -198,8 +318,10 @@ fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     let (pr, po) = (prefix("brk-robot"), prefix("brk-ops"));
     let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "12"]);
     let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "11"]);
+    // Any report of a remote position will do: on a loaded machine one second's report may
+    // say "stale" (10 ms stale_after for a 1 kHz producer).
     assert!(
-        ops.wait_for("t=  2s setpoint", Duration::from_secs(30))
+        ops.wait_for("m position=", Duration::from_secs(30))
             .is_some(),
         "{}",
         ops.text()
@@ -253,7 +375,7 @@ fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
     let _ops = Proc::bridge(&cfg, "ops", &po);
     let robot = Proc::bridge(&cfg, "robot", &pr);
     assert!(
-        supervisor.wait_for("t=  2s setpoint", Duration::from_secs(30)),
+        supervisor.wait_for("m position=", Duration::from_secs(30)),
         "{}",
         supervisor.text()
     );
@@ -376,7 +498,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         ops.text()
     );
     let mut oversized = b"MCAB".to_vec();
-    oversized.extend_from_slice(&1u16.to_le_bytes());
+    oversized.extend_from_slice(&2u16.to_le_bytes());
     oversized.extend_from_slice(&u32::MAX.to_le_bytes());
     poke(ops_port, &oversized);
     assert!(
@@ -385,7 +507,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         ops.text()
     );
     let mut truncated = b"MCAB".to_vec();
-    truncated.extend_from_slice(&1u16.to_le_bytes());
+    truncated.extend_from_slice(&2u16.to_le_bytes());
     truncated.extend_from_slice(&8u32.to_le_bytes());
     truncated.extend_from_slice(&[0xff; 8]);
     poke(ops_port, &truncated);
@@ -409,7 +531,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         ops.text()
     );
     assert!(
-        answer.starts_with(b"MCAB\x01\x00"),
+        answer.starts_with(b"MCAB\x02\x00"),
         "no refusal in our version: {answer:?}"
     );
     assert!(

@@ -30,20 +30,37 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
     assert_eq!(s["steps_done"], s["steps_total"], "{s:#}");
     let checks = s["checks"].as_array().expect("checks");
     for name in [
+        "bottle mission completed",
         "stop honoured within 2 robot cycles",
         "pot mission completed",
         "a proactive action was corrected",
     ] {
         assert!(
-            checks.iter().any(|c| c["name"] == name && c["passed"] == true),
+            checks
+                .iter()
+                .any(|c| c["name"] == name && c["passed"] == true),
             "{name}: {s:#}"
         );
     }
     assert!(s["stop"]["stops"].as_f64() >= Some(1.0), "{s:#}");
     assert!(s["stop"]["halt_cycles"].as_f64() <= Some(2.0), "{s:#}");
-    assert!(s["events"]["proactive_tasks_started"].as_u64() >= Some(1), "{s:#}");
-    assert!(s["events"]["proactive_tasks_corrected"].as_u64() >= Some(1), "{s:#}");
-    assert!(s["counters"]["tasks_aborted"].as_f64() >= Some(1.0), "{s:#}");
+    assert!(
+        s["events"]["proactive_tasks_started"].as_u64() >= Some(1),
+        "{s:#}"
+    );
+    assert!(
+        s["events"]["proactive_tasks_corrected"].as_u64() >= Some(1),
+        "{s:#}"
+    );
+    assert!(
+        s["counters"]["tasks_aborted"].as_f64() >= Some(1.0),
+        "{s:#}"
+    );
+    // prismatic5 and h at least: the tactile language's commands reached the planner.
+    assert!(
+        s["counters"]["tactile_commands_recognised"].as_f64() >= Some(2.0),
+        "{s:#}"
+    );
     // Every part of the system ran and reported its timing.
     let timing = s["timing"].as_array().expect("timing");
     for part in ["tactile", "language", "robot", "planning", "dialog"] {
@@ -55,7 +72,10 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
         );
     }
     // The summary on the terminal, the run folder's files, the plots from the recorded RUN file.
-    assert!(text.contains("summary of 'shortened demonstration"), "{text}");
+    assert!(
+        text.contains("summary of 'shortened demonstration"),
+        "{text}"
+    );
     for f in [
         "run.log",
         "summary.txt",
@@ -67,7 +87,10 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
         assert!(meta.len() > 0, "{f} empty");
     }
     let log = std::fs::read_to_string(out_dir.join("run.log")).expect("log");
-    assert!(log.contains("[planning]") && log.contains("[robot]"), "part logs go to run.log");
+    assert!(
+        log.contains("[planning]") && log.contains("[robot]"),
+        "part logs go to run.log"
+    );
     std::thread::sleep(Duration::from_millis(200));
     assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
 }
@@ -89,14 +112,24 @@ fn a_bad_script_names_file_and_line_and_starts_nothing() {
         .expect("runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("bad.toml:7: step 2:") && err.contains("compares nothing"), "{err}");
+    assert!(
+        err.contains("bad.toml:7: step 2:") && err.contains("compares nothing"),
+        "{err}"
+    );
     assert!(!String::from_utf8_lossy(&out.stdout).contains("started part"));
 }
 
 #[test]
 fn set_overrides_are_checked_against_the_module_parameters() {
     let out = mca()
-        .args(["launch", "--no-script", "--duration", "1", "--set", "planner.idle_after=oops"])
+        .args([
+            "launch",
+            "--no-script",
+            "--duration",
+            "1",
+            "--set",
+            "planner.idle_after=oops",
+        ])
         .args(["--prefix", &prefix("demo-set")])
         .output()
         .expect("runs");
@@ -104,7 +137,14 @@ fn set_overrides_are_checked_against_the_module_parameters() {
     assert!(!out.status.success());
     assert!(err.contains("--set planner.idle_after=oops"), "{err}");
     let out = mca()
-        .args(["launch", "--no-script", "--duration", "1", "--set", "nobody.x=1"])
+        .args([
+            "launch",
+            "--no-script",
+            "--duration",
+            "1",
+            "--set",
+            "nobody.x=1",
+        ])
         .args(["--prefix", &prefix("demo-set")])
         .output()
         .expect("runs");
@@ -119,7 +159,15 @@ fn interactive_mode_talks_to_the_dialog_manager_and_the_pad() {
     let p = prefix("demo-int");
     let out_dir = tempdir("demo-int");
     let mut child = mca()
-        .args(["launch", "--interactive", "--prefix", &p, "--duration", "60", "--out"])
+        .args([
+            "launch",
+            "--interactive",
+            "--prefix",
+            &p,
+            "--duration",
+            "60",
+            "--out",
+        ])
         .arg(&out_dir)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -170,7 +218,10 @@ fn the_planning_part_moves_to_a_second_host_by_config_alone() {
         );
     }
     assert!(
-        robot.text().lines().all(|l| !l.contains("started part planning")),
+        robot
+            .text()
+            .lines()
+            .all(|l| !l.contains("started part planning")),
         "planning runs on the other host only"
     );
     // The dialog manager on the robot's computer, the task planner and the supervisor (and its
@@ -194,7 +245,13 @@ fn the_planning_part_moves_to_a_second_host_by_config_alone() {
         std::thread::sleep(Duration::from_millis(500));
     }
     assert!(said, "the dialog manager did not take the command");
-    assert_eq!(held, Some(3.0), "robot:\n{}\nplanning:\n{}", robot.text(), plan.text());
+    assert_eq!(
+        held,
+        Some(3.0),
+        "robot:\n{}\nplanning:\n{}",
+        robot.text(),
+        plan.text()
+    );
     assert!(show(&pb, "planner.sensor_out.finished") >= Some(1.0));
     crate::util::kill(robot.child.id() as i32, libc::SIGTERM);
     crate::util::kill(plan.child.id() as i32, libc::SIGTERM);

@@ -199,55 +199,116 @@ fn admin_set_file_reloads_the_dfa_and_refuses_a_broken_one() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `config/language-demo.toml` end to end: the simulated sensor's prismatic2 gesture goes
-/// through the recogniser and the DFA, `language.to_planner` logs the grasp it passes on, and
-/// the task planner in the other part counts a command seen on its `tac_*` channel.
+/// `config/language-demo.toml` end to end, through real processes: `mca tactile pad` writes
+/// on the simulated pad of the running system, and each input mode of the tactile language
+/// reaches the planner or the robot: a handwritten letter (abstract) starts a task, a corner
+/// press (button) switches to direct control, a finger path moves the simulated arm (direct)
+/// and the EXIT press leaves the mode, `& t` and a stroke (indirect) start a translation, and
+/// the fist stops. Frames also go to the `frames` blackboard.
 #[test]
-fn the_language_demo_brings_a_tactile_grasp_to_the_planner() {
+fn the_language_demo_shows_every_mode_through_real_processes() {
     use crate::util::{Launch, prefix};
-    use std::time::{Duration, Instant};
+    use std::time::Duration;
 
     let config = root().join("config/language-demo.toml");
     let p = prefix("language-demo");
-    let run = Launch::start(&config.display().to_string(), &p, &["--duration", "12"]);
-    let passed = run.wait_for(
-        "language command passed to the planner",
-        Duration::from_secs(30),
-    );
-    let line = match passed {
-        Some(l) => l,
-        None => panic!("no command reached the planner channel:\n{}", run.text()),
+    let run = Launch::start(&config.display().to_string(), &p, &["--duration", "90"]);
+    let admin = |args: &[&str]| -> (bool, String) {
+        match mca().args(args).args(["--prefix", &p]).output() {
+            Ok(o) => (
+                o.status.success(),
+                format!(
+                    "{}{}",
+                    String::from_utf8_lossy(&o.stdout),
+                    String::from_utf8_lossy(&o.stderr)
+                ),
+            ),
+            Err(e) => panic!("cannot start mca: {e}"),
+        }
     };
-    assert!(line.contains("command=\"grasp\""), "{line}");
-    assert!(line.contains("kind=1.0"), "a task, not a stop: {line}");
-
-    let seen = || -> f64 {
+    let value = |path: &str| -> f64 {
         let out = mca()
-            .args([
-                "admin",
-                "show",
-                "planner.sensor_out.tac_seen",
-                "--json",
-                "--prefix",
-                &p,
-            ])
+            .args(["admin", "show", path, "--json", "--prefix", &p])
             .output();
         out.ok()
             .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
             .and_then(|v| v["element"]["value"].as_f64())
-            .unwrap_or(0.0)
+            .unwrap_or(f64::NAN)
     };
-    let until = Instant::now() + Duration::from_secs(10);
-    let mut value = seen();
-    while value < 1.0 && Instant::now() < until {
+    let pad = |request: &str| {
+        let mut args = vec!["tactile", "pad", "--wait", "20"];
+        args.extend(request.split_whitespace());
+        let (ok, out) = admin(&args);
+        assert!(ok, "pad {request}: {out}\n{}", run.text());
+    };
+    let wait_log = |needle: &str| {
+        if run.wait_for(needle, Duration::from_secs(20)).is_none() {
+            panic!("no '{needle}' in the log:\n{}", run.text());
+        }
+    };
+    // Up when the sensor answers.
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    while !admin(&["tactile", "pad", "status"]).0 {
+        assert!(
+            std::time::Instant::now() < until,
+            "system did not come up:\n{}",
+            run.text()
+        );
         std::thread::sleep(Duration::from_millis(200));
-        value = seen();
     }
-    assert!(
-        value >= 1.0,
-        "planner saw no tac_* command:\n{}",
+
+    // Abstract: a handwritten h is home.
+    pad("play h");
+    wait_log("task home started");
+    assert!(value("planner.sensor_out.tac_seen") >= 1.0);
+
+    // Button: the DIRECT HAND corner.
+    pad("draw 0 14.5,0.5");
+    assert_eq!(value("dfa.control_out.mode"), 1.0, "{}", run.text());
+
+    // Direct: the middle finger goes 4 cells right and 2 away, slowly; the arm follows, then
+    // holds. Pad away = robot forward (+x), pad right = robot right (-y); 0.002 m per mm of
+    // finger, so the offset asked for is +24 mm in x and -48 mm in y. The arm lags its target
+    // (and more so on a loaded machine), so only direction and an upper bound are checked.
+    let (x0, y0) = (value("sim.sensor_out.x"), value("sim.sensor_out.y"));
+    pad("draw middle 5,7 9,5 over 3.0");
+    wait_log("direct control drives the arm");
+    wait_log("direct control ended: the arm holds");
+    let (dx, dy) = (
+        value("sim.sensor_out.x") - x0,
+        value("sim.sensor_out.y") - y0,
+    );
+    assert!(dx > 0.003 && dx < 0.03, "dx {dx}\n{}", run.text());
+    assert!(dy < -0.006 && dy > -0.06, "dy {dy}\n{}", run.text());
+    assert!(dy.abs() > dx, "twice as far right as away: dx {dx} dy {dy}");
+
+    // EXIT leaves the direct mode.
+    pad("draw 0 0.5,10.5");
+    assert_eq!(value("dfa.control_out.mode"), 0.0, "{}", run.text());
+
+    // Indirect: & t, then a vector 6 cells to the right.
+    pad("play & t");
+    assert_eq!(value("dfa.control_out.mode"), 4.0, "{}", run.text());
+    pad("draw 0 4,6 10,6");
+    wait_log("task move_tcp started");
+
+    // The fist stops from the indirect mode.
+    pad("play stop");
+    wait_log("stop from the tac MMI");
+    assert_eq!(value("dfa.control_out.mode"), 0.0);
+    assert_eq!(
+        value("dfa.control_out.error_seq"),
+        0.0,
+        "no input was rejected:\n{}",
         run.text()
     );
-    let (code, out) = run.finish(Duration::from_secs(30));
-    assert_eq!(code, Some(0), "{out}");
+    assert_eq!(
+        value("to_planner.sensor_out.passed"),
+        3.0,
+        "home, move_tcp, stop"
+    );
+
+    let (ok, bb) = admin(&["admin", "bb", "ls"]);
+    assert!(ok && bb.contains("frames"), "{bb}");
+    drop(run);
 }

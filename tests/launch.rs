@@ -211,11 +211,21 @@ fn launch_without_config_runs_the_embedded_default_from_any_directory() {
     );
     assert!(text.contains("system 'robot-system'"), "{text}");
     for part in ["tactile", "language", "robot", "planning", "dialog"] {
-        assert!(text.contains(&format!("started part {part}")), "{part}: {text}");
+        assert!(
+            text.contains(&format!("started part {part}")),
+            "{part}: {text}"
+        );
     }
     // The framework's own example stays embedded too.
     let out = mca()
-        .args(["launch", "embedded:demo.toml", "--duration", "2", "--prefix", &p])
+        .args([
+            "launch",
+            "embedded:demo.toml",
+            "--duration",
+            "2",
+            "--prefix",
+            &p,
+        ])
         .current_dir(std::env::temp_dir())
         .output()
         .expect("runs");

@@ -7,6 +7,14 @@ mod admin;
 mod blackboard;
 // The TCP bridge between hosts: values cross, restarts, certificates, bad input.
 mod bridge;
+// The web GUI: layouts bound to running systems, controls, the page in headless Chromium.
+mod gui;
+// The default robot system's scripted demonstration, its summary and run folder.
+mod demo;
+// Bad input: proptest fuzzing of every file and socket reader (config, DFA, tasks, XML, tactile, bridge).
+mod fuzz;
+// Faults in the default robot system: SIGKILL and restart, stale inputs, safe hold, stop under load.
+mod faults;
 // The framework core: launch, rates, stale inputs, restarts, config errors, graphs.
 mod launch;
 mod mission;

@@ -12,7 +12,7 @@ use std::time::Duration;
 use mca_runtime::admin::{AdminRequest, AdminResponse};
 use mca_runtime::admin_transport::AdminClient;
 use mca_runtime::{Transport, TransportError};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 pub use path::Path;
@@ -33,17 +33,23 @@ pub enum AdminError {
     NotFound(String),
 }
 
-/// A part seen on this host.
-#[derive(Debug, Clone, Serialize)]
+/// A part seen on this host, or (with `remote`) on another host, as its bridge reported it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LivePart {
+    #[serde(alias = "part")]
     pub name: String,
+    #[serde(default)]
     pub pid: u32,
     /// `running`, or `not answering` when the process lives but its admin service is silent.
     pub state: String,
     pub host: Option<String>,
     pub system: Option<String>,
     pub uptime_s: Option<f64>,
+    #[serde(default)]
     pub threads: Vec<Value>,
+    /// Runs on another host: listed by this host's bridge, not reachable by admin calls here.
+    #[serde(default)]
+    pub remote: bool,
 }
 
 /// A handle on the running system of one prefix.
@@ -105,6 +111,7 @@ impl Admin {
                     system: info["system"].as_str().map(str::to_string),
                     uptime_s: info["uptime_s"].as_f64(),
                     threads: info["threads"].as_array().cloned().unwrap_or_default(),
+                    remote: false,
                     name,
                 },
                 Err(_) => LivePart {
@@ -115,9 +122,34 @@ impl Admin {
                     system: None,
                     uptime_s: None,
                     threads: vec![],
+                    remote: false,
                 },
             })
             .collect()
+    }
+
+    /// [`Admin::parts`] plus the parts of other hosts, as this host's bridge (part `bridge`)
+    /// last heard from its peers; those have `remote` set and their host named.
+    pub fn all_parts(&self) -> Vec<LivePart> {
+        let mut parts = self.parts();
+        let mut remote = Vec::new();
+        for p in parts
+            .iter()
+            .filter(|p| p.name == "bridge" && p.state == "running")
+        {
+            let Ok(info) = self.call(&p.name, &AdminRequest::Info) else {
+                continue;
+            };
+            for r in info["remote"].as_array().into_iter().flatten() {
+                // A listing a peer got wrong is skipped rather than failing the whole list.
+                if let Ok(mut lp) = serde_json::from_value::<LivePart>(r.clone()) {
+                    lp.remote = true;
+                    remote.push(lp);
+                }
+            }
+        }
+        parts.extend(remote);
+        parts
     }
 
     /// The configured graph, from the first part that answers, with each part marked live or not.

@@ -15,7 +15,8 @@
 //! * [`modules`] wraps both as the module types `language.dfa` and `language.direct`;
 //!   [`word`] reads and runs the words typed to `mca language run`.
 //! * [`bridge_modules`] puts the language into the system: `language.from_tactile` (tactile
-//!   recogniser symbols in) and `language.to_planner` (commands out on the planner's `tac_*`).
+//!   recogniser symbols and the live contact in), `language.from_handwriting` (handwritten
+//!   letters in) and `language.to_planner` (commands out on the planner's tactile ring).
 //!
 //! ```
 //! use mca_language::{Dfa, Event, Input, Interpreter, Scales, Symbol};

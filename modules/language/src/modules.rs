@@ -11,11 +11,15 @@
 //! | `pressure`, `speed`, `length`, `direction`, `angle` | the symbol's features ([`SymbolParams`]) |
 //! | `contacts` | number of contacts touching now (0 = lifted) |
 //! | `x`, `y`, `contact_pressure` | the primary (first) contact, sensor units |
+//! | `letter` | a handwritten character's symbol id (from `language.from_handwriting`; -1 = rejected) |
+//! | `letter_seq` | incremented for every ended handwriting gesture |
 //!
 //! The contact block lets this module see each entry as a stroke for the button and indirect
 //! modes. A symbol and the stroke it was recognised from are paired: a symbol arriving while
-//! fingers touch waits for the lift, a lift waits up to `pair_window` s for its symbol. `stop`
-//! is never held back. Unwired (stale) blocks are simply not used.
+//! fingers touch waits for the lift, a lift waits up to `pair_window` s for its symbol or
+//! letter. A letter pairs only with a one-finger stroke: the handwriting recogniser also reads
+//! the primary path of every multi-finger symbol and of the stop fist, and those letters are
+//! dropped. `stop` is never held back. Unwired (stale) blocks are simply not used.
 //!
 //! control_out, to the task planner (the tactile MMI) and to `language.direct`:
 //!
@@ -33,8 +37,10 @@
 //!
 //! control_in `mode` (wire it to `language.dfa`'s `mode`); sensor_in per finger role
 //! `thumb_touch, thumb_x, thumb_y, thumb_p`, then `index_*`, `middle_*`, `ring_*`, `little_*`;
-//! control_out the [`DirectSetpoint`]: `active, origin_seq, tcp_dx, tcp_dy, tcp_dz, tcp_vz,
-//! elbow, tcp_pan, tcp_tilt, head_pan, head_tilt, push`.
+//! (parameter `input = "fingers"`), or the `tactile.contacts` edge itself (`input = "contacts"`:
+//! roles assigned here by [`crate::tactile::FingerRoles`]); control_out the [`DirectSetpoint`]:
+//! `active, origin_seq, tcp_dx, tcp_dy, tcp_dz, tcp_vz, elbow, tcp_pan, tcp_tilt, head_pan,
+//! head_tilt, push`, then `beat` (+1 per cycle, a heartbeat for the robot side).
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -76,8 +82,8 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
             .range(0.0, 100.0),
             ParamSpec::f64(
                 "pair_window",
-                0.3,
-                "s a lift waits for the symbol recognised from it",
+                0.6,
+                "s a lift waits for the symbol or letter recognised from it (more than the recognisers' own end-of-symbol times)",
             )
             .range(0.0, 5.0),
             ParamSpec::f64(
@@ -130,13 +136,45 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
             .range(-1.0, 1.0),
             ParamSpec::f64("pressure_scale", 1.0, "push force per unit of pressure")
                 .range(0.0, 1e6),
+            ParamSpec::str(
+                "input",
+                "fingers",
+                "fingers (sensor_in per finger role) or contacts (the tactile.contacts edge; roles assigned here)",
+            )
+            .startup_only(),
+            ParamSpec::i64("rows", 12, "sensor rows (input = contacts)")
+                .range(1.0, 256.0)
+                .startup_only(),
+            ParamSpec::f64("pitch_mm", 6.0, "sensor pitch, mm (input = contacts)")
+                .range(0.01, 100.0)
+                .startup_only(),
+            ParamSpec::i64("max_contacts", 5, "contact slots of the contacts edge (input = contacts)")
+                .range(1.0, 64.0)
+                .startup_only(),
         ],
         build: |p| Ok(Box::new(DirectModule::new(p)?)),
     })
 }
 
-/// The `language.dfa` sensor_in element names, in order.
-pub const DFA_IN: [&str; 11] = [
+/// The `language.dfa` sensor_in element names, in order: the symbol block, the contact
+/// block ([`SYMBOL_IN`] is both, what `language.from_tactile` sends) and the letter block.
+pub const DFA_IN: [&str; 13] = [
+    "symbol",
+    "symbol_seq",
+    "pressure",
+    "speed",
+    "length",
+    "direction",
+    "angle",
+    "contacts",
+    "x",
+    "y",
+    "contact_pressure",
+    "letter",
+    "letter_seq",
+];
+/// The first 11 elements of [`DFA_IN`]: what `language.from_tactile` produces.
+pub const SYMBOL_IN: [&str; 11] = [
     "symbol",
     "symbol_seq",
     "pressure",
@@ -149,6 +187,8 @@ pub const DFA_IN: [&str; 11] = [
     "y",
     "contact_pressure",
 ];
+/// The letter block of [`DFA_IN`]: what `language.from_handwriting` produces.
+pub const LETTER_IN: [&str; 2] = ["letter", "letter_seq"];
 /// The `language.dfa` control_out element names, in order.
 pub const DFA_OUT: [&str; 13] = [
     "command",
@@ -175,6 +215,8 @@ mod dix {
     pub const X: usize = 8;
     pub const Y: usize = 9;
     pub const CPRESS: usize = 10;
+    pub const LETTER: usize = 11;
+    pub const LETTER_SEQ: usize = 12;
 
     pub const COMMAND: usize = 0;
     pub const COMMAND_SEQ: usize = 1;
@@ -223,6 +265,9 @@ struct DfaModule {
     discard: bool,
     finished: Option<(StrokeSummary, f64)>,
     held: Option<Symbol>,
+    last_letter_seq: f64,
+    /// Paths and lift time of the last stroke, to know whose recogniser a late symbol is from.
+    last_stroke: Option<(usize, f64)>,
     events: Vec<Event>,
     queue: VecDeque<Command>,
     command_seq: f64,
@@ -245,6 +290,8 @@ impl DfaModule {
             discard: false,
             finished: None,
             held: None,
+            last_letter_seq: 0.0,
+            last_stroke: None,
             events: Vec::new(),
             queue: VecDeque::new(),
             command_seq: 0.0,
@@ -256,6 +303,26 @@ impl DfaModule {
     fn feed(&mut self, symbol: Option<Symbol>, stroke: Option<StrokeSummary>, t: f64) {
         let input = Input { symbol, stroke };
         self.run.feed(&input, t, &mut self.events);
+    }
+
+    /// A handwritten letter, recognised from a one-finger stroke. It pairs with that stroke
+    /// when the stroke is still waiting; a letter read from a multi-finger symbol's path (the
+    /// tactile recogniser speaks for those) or from the stop fist is dropped.
+    fn letter(&mut self, sym: Symbol, t: f64) {
+        let window = 2.0 * self.pair_window;
+        let recent_multi = self
+            .last_stroke
+            .is_some_and(|(paths, lifted)| paths > 1 && t - lifted <= window);
+        match self.finished {
+            Some((stroke, _)) if stroke.paths == 1 => {
+                self.finished = None;
+                self.feed(Some(sym), Some(stroke), t);
+            }
+            Some(_) => tracing::debug!("letter from a multi-finger stroke dropped"),
+            None if recent_multi => tracing::debug!("letter from a multi-finger stroke dropped"),
+            None if self.touching => self.held = Some(sym),
+            None => self.feed(Some(sym), None, t),
+        }
     }
 
     fn drain(&mut self, input_id: f64) {
@@ -319,7 +386,11 @@ impl Module for DfaModule {
                 self.touching = false;
                 if std::mem::take(&mut self.discard) {
                     self.held = None;
+                    // The fist's path reaches the handwriting recogniser too: its letter,
+                    // coming later, must not act either.
+                    self.last_stroke = Some((usize::MAX, t));
                 } else if let Some(s) = self.stroke.summary() {
+                    self.last_stroke = Some((s.paths, t));
                     self.finished = Some((s, t));
                 }
             }
@@ -347,6 +418,10 @@ impl Module for DfaModule {
                     if sym.is_stop() {
                         self.discard = self.touching;
                         self.finished = None;
+                        if let Some((_, lifted)) = self.last_stroke {
+                            // The fist's stroke is spent: a letter read from it must not act.
+                            self.last_stroke = Some((usize::MAX, lifted));
+                        }
                         self.feed(Some(sym), None, t);
                     } else if self.touching {
                         self.held = Some(sym);
@@ -357,6 +432,29 @@ impl Module for DfaModule {
                 }
                 None => {
                     tracing::warn!(id = raw, "symbol id outside the symbol table; ignored");
+                    self.error_seq += 1.0;
+                    self.error_symbol = raw;
+                }
+            }
+        }
+
+        let lseq = sin.get(dix::LETTER_SEQ);
+        if !sin.is_stale(dix::LETTER_SEQ) && lseq != self.last_letter_seq {
+            self.last_letter_seq = lseq;
+            let raw = sin.get(dix::LETTER);
+            match SymbolId::from_f64(raw) {
+                Some(id) => {
+                    input_id = raw;
+                    let sym = Symbol {
+                        key: SymbolKey::Id(id),
+                        params: SymbolParams::default(),
+                    };
+                    self.letter(sym, t);
+                }
+                // -1: the handwriting recogniser rejected the stroke; it stays a stroke.
+                None if raw < 0.0 => {}
+                None => {
+                    tracing::warn!(id = raw, "letter id outside the symbol table; ignored");
                     self.error_seq += 1.0;
                     self.error_symbol = raw;
                 }
@@ -443,7 +541,10 @@ impl Module for DfaModule {
     }
 }
 
-const DIRECT_OUT: [&str; 12] = [
+/// The `language.dfa`-independent direct setpoint, `language.direct`'s control_out; a robot
+/// module that takes direct control declares these names (wire it `by_name`). `beat` counts
+/// cycles, so a consumer can tell a live producer from a frozen one.
+pub const DIRECT_OUT: [&str; 13] = [
     "active",
     "origin_seq",
     "tcp_dx",
@@ -456,13 +557,26 @@ const DIRECT_OUT: [&str; 12] = [
     "head_pan",
     "head_tilt",
     "push",
+    "beat",
 ];
+
+/// The tactile.contacts layout: `seq count`, then per slot `x y pressure area size id valid`.
+const CONTACT_FIELDS: usize = 7;
+
+struct ContactsInput {
+    slots: usize,
+    geometry: mca_tactile::Geometry,
+    roles: crate::tactile::FingerRoles,
+    tracked: Vec<mca_tactile::TrackedContact>,
+}
 
 struct DirectModule {
     map: DirectMapper,
     follow: bool,
     frame: [ContactSample; 5],
+    contacts: Option<ContactsInput>,
     last_t: Option<f64>,
+    beat: u64,
 }
 
 fn direct_scales(p: &ParamSet) -> Result<DirectScales, mca_core::ParamError> {
@@ -492,8 +606,30 @@ impl DirectModule {
         let fixed = parse_target(p.str("target")?).map_err(BuildError::Invalid)?;
         let mut map = DirectMapper::new(direct_scales(p)?);
         map.set_target(fixed);
+        let contacts = match p.str("input")? {
+            "fingers" => None,
+            "contacts" => Some(ContactsInput {
+                slots: p.i64("max_contacts")? as usize,
+                // Pressures arrive normalised to 0-1, so the full scale is 1.
+                geometry: mca_tactile::Geometry {
+                    rows: p.i64("rows")? as usize,
+                    cols: 0,
+                    pitch_mm: p.f64("pitch_mm")?,
+                    max_value: 1.0,
+                },
+                roles: crate::tactile::FingerRoles::default(),
+                tracked: Vec::new(),
+            }),
+            other => {
+                return Err(BuildError::Invalid(format!(
+                    "input '{other}' is not fingers or contacts"
+                )));
+            }
+        };
         Ok(DirectModule {
             map,
+            contacts,
+            beat: 0,
             follow: fixed.is_none(),
             frame: Finger::ALL.map(|finger| ContactSample {
                 finger,
@@ -507,7 +643,7 @@ impl DirectModule {
     }
 }
 
-fn write_setpoint(out: &mut mca_core::EdgeOut<'_>, s: &DirectSetpoint) {
+fn write_setpoint(out: &mut mca_core::EdgeOut<'_>, s: &DirectSetpoint, beat: u64) {
     let v = [
         if s.active { 1.0 } else { 0.0 },
         s.origin_seq as f64,
@@ -521,8 +657,56 @@ fn write_setpoint(out: &mut mca_core::EdgeOut<'_>, s: &DirectSetpoint) {
         s.head_pan,
         s.head_tilt,
         s.push,
+        beat as f64,
     ];
     out.copy_from(&v);
+}
+
+impl ContactsInput {
+    fn spec(&self) -> EdgeSpec {
+        let mut names = vec!["seq".to_string(), "count".to_string()];
+        for i in 0..self.slots {
+            for f in ["x", "y", "pressure", "area", "size", "id", "valid"] {
+                names.push(format!("{f}{i}"));
+            }
+        }
+        EdgeSpec::new(names)
+    }
+
+    /// The contacts edge as finger samples in the language's frame (mm, y up).
+    fn read(&mut self, sin: &mca_core::EdgeIn<'_>, frame: &mut [ContactSample; 5]) {
+        self.tracked.clear();
+        if !sin.is_stale(0) {
+            for k in 0..self.slots {
+                let base = 2 + k * CONTACT_FIELDS;
+                let v = |i: usize| finite(sin.get(base + i));
+                if v(6) < 0.5 {
+                    continue;
+                }
+                self.tracked.push(mca_tactile::TrackedContact {
+                    id: v(5).max(0.0) as u32,
+                    contact: mca_tactile::Contact {
+                        x: v(0),
+                        y: v(1),
+                        peak: v(2),
+                        area: v(3),
+                        eccentricity: 0.0,
+                        eccentricity_moments: 0.0,
+                        axis_a: v(4),
+                        angle: 0.0,
+                        pixels: 0,
+                    },
+                });
+            }
+        }
+        for c in frame.iter_mut() {
+            c.touching = false;
+        }
+        for s in self.roles.update(&self.tracked, &self.geometry) {
+            let c = &mut frame[s.finger as usize];
+            *c = *s;
+        }
+    }
 }
 
 impl Module for DirectModule {
@@ -533,9 +717,13 @@ impl Module for DirectModule {
                 names.push(format!("{}_{e}", f.name()));
             }
         }
+        let sensor_in = match &self.contacts {
+            Some(c) => c.spec(),
+            None => EdgeSpec::new(names),
+        };
         Interface::new()
             .control_in(EdgeSpec::new(["mode"]))
-            .sensor_in(EdgeSpec::new(names))
+            .sensor_in(sensor_in)
             .control_out(EdgeSpec::new(DIRECT_OUT))
     }
 
@@ -550,12 +738,16 @@ impl Module for DirectModule {
             self.map.set_target(target);
         }
         let sin = io.sensor_in;
-        for (i, c) in self.frame.iter_mut().enumerate() {
-            let base = 4 * i;
-            c.touching = !sin.is_stale(base) && sin.get(base) > 0.5;
-            c.x = finite(sin.get(base + 1));
-            c.y = finite(sin.get(base + 2));
-            c.pressure = finite(sin.get(base + 3));
+        if let Some(c) = self.contacts.as_mut() {
+            c.read(&sin, &mut self.frame);
+        } else {
+            for (i, c) in self.frame.iter_mut().enumerate() {
+                let base = 4 * i;
+                c.touching = !sin.is_stale(base) && sin.get(base) > 0.5;
+                c.x = finite(sin.get(base + 1));
+                c.y = finite(sin.get(base + 2));
+                c.pressure = finite(sin.get(base + 3));
+            }
         }
         // An input-triggered thread has no period; then the time between cycles is the step.
         let t = cx.t();
@@ -566,7 +758,8 @@ impl Module for DirectModule {
         };
         self.last_t = Some(t);
         let sp = *self.map.update(&self.frame, dt);
-        write_setpoint(&mut io.control_out, &sp);
+        self.beat += 1;
+        write_setpoint(&mut io.control_out, &sp, self.beat);
         Ok(())
     }
 

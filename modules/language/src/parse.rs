@@ -261,6 +261,9 @@ fn clip(s: &str) -> String {
     }
 }
 
+/// The most states a DFA file may declare (the project's DFA has 25).
+pub const MAX_STATES: usize = 65_536;
+
 fn content(raw: &mut RawFile, s: Section, line: &str, n: usize, diags: &mut Vec<Diagnostic>) {
     match s {
         Section::S => {
@@ -270,7 +273,18 @@ fn content(raw: &mut RawFile, s: Section, line: &str, n: usize, diags: &mut Vec<
                     "S: holds one number, the count of states",
                 ));
             } else if let Some(v) = number(line, n, "S: the number of states", diags) {
-                raw.states = Some(at(n, v));
+                // The interpreter allocates per state: a typo of a few digits must not take the
+                // language part down with it.
+                if v > MAX_STATES {
+                    diags.push(Diagnostic::error(
+                        n,
+                        format!(
+                            "S: {v} states is more than the {MAX_STATES} a DFA file may declare"
+                        ),
+                    ));
+                } else {
+                    raw.states = Some(at(n, v));
+                }
             }
         }
         Section::Start => {

@@ -262,8 +262,8 @@ mod tests {
                 assert!(id.name().is_some(), "{c}");
             }
         }
-        // 18 letters, x and v, and the four named characters.
-        assert_eq!(mapped, 24);
+        // 19 letters, x and v, and the four named characters.
+        assert_eq!(mapped, 25);
     }
 
     #[test]

@@ -163,8 +163,8 @@ fn a_single_touch_ending_in_a_corner_presses_its_button() {
         h.step();
     }
     h.set_in("contacts", 0.0);
-    // No symbol comes for it: after pair_window (0.3 s) the stroke alone decides.
-    let sent = h.collect(40);
+    // No symbol or letter comes for it: after pair_window (0.6 s) the stroke alone decides.
+    let sent = h.collect(70);
     assert_eq!(
         sent,
         [id(CommandKind::DirectTcp)],
@@ -299,4 +299,73 @@ fn without_a_file_the_built_in_project_dfa_runs() {
     let mut h = Harness::new("language.dfa", &[]);
     h.symbol("release");
     assert_eq!(h.collect(2), [id(CommandKind::Release)]);
+}
+
+impl Harness {
+    /// Publishes a handwritten letter the way `language.from_handwriting` does.
+    fn letter(&mut self, c: char) {
+        self.set_in("letter", f64::from(u32::from(c)));
+        let seq = self.sin[self.idx("sensor_in", "letter_seq")] + 1.0;
+        self.set_in("letter_seq", seq);
+    }
+
+    /// A stroke of `paths` fingers, the primary one along x from 40 to 60 mm at y = 30 mm.
+    fn stroke(&mut self, paths: f64) {
+        self.set_in("contacts", paths);
+        for k in 0..5 {
+            self.set_in("x", 40.0 + 5.0 * k as f64);
+            self.set_in("y", 30.0);
+            self.step();
+        }
+        self.set_in("contacts", 0.0);
+    }
+}
+
+#[test]
+fn a_letter_pairs_with_its_one_finger_stroke() {
+    let mut h = dfa_module();
+    h.stroke(1.0);
+    // The handwriting recogniser answers 0.4 s after the lift, inside pair_window.
+    h.steps(40);
+    h.letter('h');
+    assert_eq!(h.collect(5), [id(CommandKind::Home)]);
+    assert_eq!(h.get("error_seq"), 0.0, "the stroke did not act alone");
+    // No contact block at all (only handwriting wired): the letter alone acts.
+    let mut h = dfa_module();
+    h.letter('h');
+    assert_eq!(h.collect(5), [id(CommandKind::Home)]);
+}
+
+#[test]
+fn a_letter_read_from_a_multi_finger_symbol_or_the_fist_is_dropped() {
+    let mut h = dfa_module();
+    h.stroke(2.0);
+    h.steps(25);
+    h.symbol("release");
+    assert_eq!(h.collect(3), [id(CommandKind::Release)]);
+    // The handwriting module also saw the primary finger's path and calls it a letter.
+    h.steps(15);
+    h.letter('h');
+    assert!(
+        h.collect(100).is_empty(),
+        "the letter of a two-finger stroke does not act"
+    );
+    assert_eq!(h.get("error_seq"), 0.0);
+    // The fist: recognised after the lift, its path read as a letter later still.
+    h.stroke(1.0);
+    h.steps(25);
+    h.symbol("stop");
+    assert_eq!(h.collect(3), [id(CommandKind::Stop)]);
+    h.steps(15);
+    h.letter('h');
+    assert!(h.collect(100).is_empty(), "the fist's letter does not act");
+}
+
+#[test]
+fn the_robot_takes_the_direct_setpoint_by_its_names() {
+    // robot.skills (direct = true) is wired from language.direct with `by_name = true`.
+    assert_eq!(
+        mca_language::modules::DIRECT_OUT,
+        mca_robot::direct::DIRECT_IN
+    );
 }

@@ -411,3 +411,125 @@ fn both_missions_complete() {
         assert_eq!(o.tasks_finished as usize, o.steps.len());
     }
 }
+
+/// The default robot system's demonstration fetches the pot for the serving scenario, and the
+/// dialog manager offers every object: each must be reachable where the kitchen puts it.
+#[test]
+fn every_object_of_the_kitchen_can_be_fetched() {
+    use mca_robot::driver::RobotDriver;
+    for object in ["cup", "plate", "pot", "bottle"] {
+        let mut sys = system();
+        sys.say(&format!("bring me the {object}"));
+        let done = sys.run_until(60.0, |s| {
+            s.reports().any(|r| matches!(r, Report::Done { .. }))
+                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
+        });
+        let failures: Vec<String> = sys
+            .reports()
+            .filter(|r| matches!(r, Report::Exception { .. }))
+            .map(|r| format!("{r:?}"))
+            .collect();
+        assert!(done && failures.is_empty(), "{object}: {failures:?}");
+        let held = sys.robot.state().held.map(|k| k.name());
+        assert_eq!(held, Some(object), "{object} not in the hand");
+    }
+}
+
+/// The demonstration's sequence: a fetch stopped half way, home, then the pot.
+#[test]
+fn the_pot_can_be_fetched_after_a_stopped_fetch_and_home() {
+    use mca_robot::driver::RobotDriver;
+    for stop_after in [1.0, 2.3, 3.0, 4.0] {
+        let mut sys = system();
+        sys.say("bring me the plate");
+        sys.run_for(stop_after);
+        sys.say("stop");
+        sys.run_for(1.0);
+        sys.say("go home");
+        assert!(sys.run_until(30.0, |s| {
+            s.reports().any(|r| matches!(r, Report::Done { .. }))
+        }));
+        sys.say("bring me the pot");
+        sys.run_until(60.0, |s| {
+            s.reports()
+                .filter(|r| matches!(r, Report::Done { .. }))
+                .count()
+                >= 2
+                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
+        });
+        let held = sys.robot.state().held.map(|k| k.name());
+        assert_eq!(
+            held,
+            Some("pot"),
+            "stopped after {stop_after} s: {:?}",
+            sys.reports().collect::<Vec<_>>()
+        );
+    }
+}
+
+/// The demonstration's cup mission by voice, as the dialog manager words it.
+#[test]
+fn the_cup_mission_by_voice() {
+    use mca_robot::driver::RobotDriver;
+    let mut sys = system();
+    // The demonstration's bottle mission before it: to the bottle, grasp, home, put it down.
+    for (task, p) in [
+        ("move_tcp", [0.30, 0.27, -0.13]),
+        ("move_tcp", [0.12, 0.0, 0.0]),
+        ("gesture_prismatic5", [10.0, 0.0, 0.0]),
+        ("home", [0.0; 3]),
+    ] {
+        let before = sys
+            .reports()
+            .filter(|r| matches!(r, Report::Done { .. }))
+            .count();
+        sys.command(
+            MmiSource::Tactile,
+            MmiAction::Task {
+                task: id(task),
+                params: p,
+            },
+        );
+        assert!(
+            sys.run_until(30.0, |s| s
+                .reports()
+                .filter(|r| matches!(r, Report::Done { .. }))
+                .count()
+                > before),
+            "{task}"
+        );
+        sys.run_for(0.3);
+    }
+    for words in [
+        "move down 13 cm",
+        "release",
+        "go home",
+        "turn the hand 90 degrees",
+        "move right 20 cm",
+        "move forward 30 cm",
+        "move down 16 cm",
+        "grasp it from the top",
+        "move up 10 cm",
+    ] {
+        let before = sys
+            .reports()
+            .filter(|r| matches!(r, Report::Done { .. }))
+            .count();
+        sys.say(words);
+        let ok = sys.run_until(30.0, |s| {
+            s.reports()
+                .filter(|r| matches!(r, Report::Done { .. }))
+                .count()
+                > before
+                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
+        });
+        let failures: Vec<String> = sys
+            .reports()
+            .filter(|r| matches!(r, Report::Exception { .. }))
+            .map(|r| format!("{r:?}"))
+            .collect();
+        assert!(ok && failures.is_empty(), "{words}: {failures:?}");
+        sys.run_for(0.3);
+    }
+    assert_eq!(sys.robot.state().held.map(|k| k.name()), Some("cup"));
+}

@@ -34,7 +34,7 @@ use crate::engine::{Case, ProactiveEngine, Signal};
 use crate::intention::{EstimatorParams, IntentionEstimator, Percept, RobotContext};
 use crate::pdfi::{self, PdfiSeries};
 use crate::replay;
-use crate::scenario::{Noise, Script};
+use crate::scenario::{Keyframe, Noise, Script};
 use crate::tables::Tables;
 
 /// The percept elements, shared by `proactive.human_sim` (out) and `proactive.intention` (in).
@@ -95,6 +95,7 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
         params: vec![
             tables_param(),
             ParamSpec::str("record", "", "RUN file to append every cycle to; empty = none").startup_only(),
+            ParamSpec::bool("enabled", true, "suggest actions to the task planner (off: estimate and record only)"),
         ],
         build: build_execution,
     })?;
@@ -106,6 +107,7 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
             ParamSpec::i64("seed", 1, "seed of the tracker noise").startup_only(),
             ParamSpec::bool("noise", true, "add tracker noise").startup_only(),
             ParamSpec::bool("loop", true, "restart the script at its end"),
+            ParamSpec::str("mode", "script", "script: play the script; live: hold still until a `scene` request (see the module doc)"),
         ],
         build: build_human_sim,
     })?;
@@ -221,6 +223,9 @@ struct ExecutionModule {
     record_path: String,
     record: Option<BufWriter<File>>,
     line: String,
+    /// Off: the engine keeps estimating and recording, but suggests nothing to the planner
+    /// (an operator's switch; the demonstration turns it on when the person comes).
+    enabled: bool,
 }
 
 fn build_execution(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
@@ -233,6 +238,7 @@ fn build_execution(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
         record_path: p.str("record")?.to_string(),
         record: None,
         line: String::new(),
+        enabled: p.bool("enabled")?,
     }))
 }
 
@@ -323,8 +329,26 @@ impl Module for ExecutionModule {
         Ok(())
     }
 
+    fn param_changed(
+        &mut self,
+        _n: &str,
+        _v: &mca_core::ParamValue,
+        p: &ParamSet,
+    ) -> Result<(), ModuleError> {
+        self.enabled = p
+            .bool("enabled")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
+        Ok(())
+    }
+
     fn control(&mut self, _cx: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let s = self.engine.suggestion();
+        if !self.enabled {
+            io.control_out.set(0, 0.0);
+            io.control_out.set(1, 0.0);
+            io.control_out.set(2, s.instance as f64);
+            return Ok(());
+        }
         io.control_out
             .set(0, s.action.map_or(0.0, |a| (a + 1) as f64));
         io.control_out.set(1, f64::from(u8::from(s.pe_flag)));
@@ -346,6 +370,111 @@ struct HumanSim {
     noise: Option<Noise>,
     rng: rand_chacha::ChaCha8Rng,
     looped: bool,
+    /// Live mode: what a driver (the demonstration script, an operator) sets by request, as a
+    /// two-keyframe script on the module's own clock. `None` plays `script`.
+    live: Option<Script>,
+    /// The script restarts here (a `script` request rewinds it).
+    script_t0: f64,
+    /// Time of the last cycle, so a request (which runs between cycles) knows "now".
+    now: f64,
+    /// A request asked for the scripted playback to start over at the next cycle.
+    rewind: bool,
+}
+
+/// Where the person is and what the robot holds, when nothing was said yet: nobody there.
+const NOBODY: Keyframe = Keyframe {
+    t: 0.0,
+    person_distance: 0.0,
+    cup: 1.0,
+    plate: 1.0,
+    context: RobotContext::Nothing,
+};
+
+fn parse_mode(s: &str) -> Result<bool, String> {
+    match s {
+        "script" => Ok(false),
+        "live" => Ok(true),
+        other => Err(format!("mode: `{other}` is neither `script` nor `live`")),
+    }
+}
+
+impl HumanSim {
+    fn live_script(k: Keyframe) -> Script {
+        Script { keyframes: vec![k] }
+    }
+
+    /// The noise-free state at `now` in whatever mode is running.
+    fn current(&self) -> Keyframe {
+        let (s, t) = match &self.live {
+            Some(s) => (s, self.now),
+            None => (&self.script, self.script_time(self.now)),
+        };
+        let p = s.percept(t);
+        let k = s.keyframes[s.keyframes.partition_point(|f| f.t <= t).saturating_sub(1)];
+        Keyframe {
+            t: self.now,
+            person_distance: p.person_distance.unwrap_or(0.0),
+            cup: p.hand_object[0][0],
+            plate: p.hand_object[1][1],
+            context: k.context,
+        }
+    }
+
+    fn script_time(&self, now: f64) -> f64 {
+        let t = (now - self.script_t0).max(0.0);
+        let d = self.script.duration();
+        if self.looped && d > 0.0 { t % d } else { t }
+    }
+
+    /// `scene PERSON_M CUP_M PLATE_M CONTEXT [OVER_S]`: move there over OVER_S seconds (1 s by
+    /// default). The context (what the robot holds) changes at once; distances glide, as a person
+    /// walks and reaches.
+    fn scene(&mut self, args: &[&str]) -> Result<String, String> {
+        if !(4..=5).contains(&args.len()) {
+            return Err(
+                "usage: scene PERSON_M CUP_M PLATE_M CONTEXT(0 nothing|1 cup/plate|2 pot) [OVER_S]"
+                    .into(),
+            );
+        }
+        let mut v = [0.0; 5];
+        v[4] = 1.0;
+        for (k, (a, name)) in args
+            .iter()
+            .zip([
+                "person distance",
+                "cup distance",
+                "plate distance",
+                "context",
+                "duration",
+            ])
+            .enumerate()
+        {
+            v[k] = a
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or_else(|| format!("{name}: `{a}` is not a non-negative number"))?;
+        }
+        let context = RobotContext::from_code(v[3])
+            .filter(|_| v[3].fract() == 0.0)
+            .ok_or_else(|| format!("context: `{}` is not 0, 1 or 2", args[3]))?;
+        let mut from = self.current();
+        from.context = context;
+        let to = Keyframe {
+            t: self.now + v[4].max(1e-3),
+            person_distance: v[0],
+            cup: v[1],
+            plate: v[2],
+            context,
+        };
+        self.live = Some(Script {
+            keyframes: vec![from, to],
+        });
+        Ok(format!(
+            "scene: person {:.2} m, cup {:.2} m, plate {:.2} m, context {} in {:.1} s",
+            v[0], v[1], v[2], v[3], v[4]
+        ))
+    }
 }
 
 fn build_human_sim(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
@@ -364,6 +493,12 @@ fn build_human_sim(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
         noise: p.bool("noise")?.then(Noise::default),
         rng: rand_chacha::ChaCha8Rng::seed_from_u64(p.i64("seed")? as u64),
         looped: p.bool("loop")?,
+        live: parse_mode(p.str("mode")?)
+            .map_err(BuildError::Invalid)?
+            .then(|| HumanSim::live_script(NOBODY)),
+        script_t0: 0.0,
+        now: 0.0,
+        rewind: false,
     }))
 }
 
@@ -372,15 +507,74 @@ impl Module for HumanSim {
         Interface::new().sensor_out(EdgeSpec::new(PERCEPT_ELEMENTS))
     }
 
+    fn request(&mut self, text: &str) -> Result<String, ModuleError> {
+        let words: Vec<&str> = text.split_whitespace().collect();
+        match words.split_first() {
+            Some((&"scene", args)) => self.scene(args).map_err(ModuleError::failed),
+            Some((&"script", [])) => {
+                self.live = None;
+                self.rewind = true;
+                Ok("playing the script from its start".into())
+            }
+            Some((&"status", [])) => {
+                let k = self.current();
+                Ok(format!(
+                    "{} mode: person {:.2} m, cup {:.2} m, plate {:.2} m, context {}",
+                    if self.live.is_some() {
+                        "live"
+                    } else {
+                        "script"
+                    },
+                    k.person_distance,
+                    k.cup,
+                    k.plate,
+                    k.context.code()
+                ))
+            }
+            _ => Err(ModuleError::failed(
+                "requests: scene PERSON_M CUP_M PLATE_M CONTEXT [OVER_S] | script | status",
+            )),
+        }
+    }
+
+    fn param_changed(
+        &mut self,
+        name: &str,
+        _v: &mca_core::ParamValue,
+        p: &ParamSet,
+    ) -> Result<(), ModuleError> {
+        self.looped = p
+            .bool("loop")
+            .map_err(|e| ModuleError::failed(e.to_string()))?;
+        if name == "mode" {
+            let live = parse_mode(
+                p.str("mode")
+                    .map_err(|e| ModuleError::failed(e.to_string()))?,
+            )
+            .map_err(ModuleError::failed)?;
+            if live && self.live.is_none() {
+                // Freeze where the script is now, so switching does not make the person jump.
+                let mut k = self.current();
+                k.t = self.now;
+                self.live = Some(HumanSim::live_script(k));
+            } else if !live && self.live.is_some() {
+                self.live = None;
+                self.rewind = true;
+            }
+        }
+        Ok(())
+    }
+
     fn sense(&mut self, cx: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
         use rand::Rng;
-        let d = self.script.duration();
-        let t = if self.looped && d > 0.0 {
-            cx.t() % d
-        } else {
-            cx.t()
+        self.now = cx.t();
+        if std::mem::take(&mut self.rewind) {
+            self.script_t0 = self.now;
+        }
+        let p = match &self.live {
+            Some(s) => s.percept(self.now),
+            None => self.script.percept(self.script_time(self.now)),
         };
-        let p = self.script.percept(t);
         let mut noisy = |v: f64, sigma: f64| match &self.noise {
             Some(_) if v.is_finite() => {
                 let u: f64 = 1.0 - self.rng.random::<f64>();
@@ -579,6 +773,46 @@ mod tests {
         }
         assert!(seen_shake, "shake_hands was never suggested");
         assert!(exe_out[2] >= 1.0);
+        Ok(())
+    }
+
+    #[test]
+    fn live_human_glides_to_the_requested_scene_and_refuses_bad_ones()
+    -> Result<(), Box<dyn std::error::Error>> {
+        let mut r = Registry::new();
+        register(&mut r)?;
+        let d = r.get("proactive.human_sim")?;
+        let mut p = ParamSet::defaults(&d.params);
+        p.set("mode", mca_core::ParamValue::Str("live".into()))?;
+        p.set("noise", mca_core::ParamValue::Bool(false))?;
+        let mut sim = r.build("proactive.human_sim", &p)?;
+        let none: [f64; 0] = [];
+        let mut out = vec![0.0; 6];
+        let step = |sim: &mut Box<dyn Module>, n: u64, out: &mut Vec<f64>| {
+            sim.sense(
+                &cycle(n),
+                &mut SenseIo {
+                    sensor_in: mca_core::EdgeIn::new(&none, &[]),
+                    control_in: mca_core::EdgeIn::new(&none, &[]),
+                    sensor_out: mca_core::EdgeOut::new(out),
+                },
+            )
+        };
+        step(&mut sim, 0, &mut out)?;
+        assert_eq!(out[0], 0.0, "nobody there until told otherwise");
+        sim.request("scene 0.9 0.1 1.0 2 2")?;
+        step(&mut sim, 10, &mut out)?; // 1 s of 2 s
+        assert!((out[0] - 0.45).abs() < 1e-9, "half way: {}", out[0]);
+        assert_eq!(out[5], 2.0, "the context changes at once");
+        step(&mut sim, 30, &mut out)?;
+        assert!((out[0] - 0.9).abs() < 1e-9 && (out[1] - 0.1).abs() < 1e-9);
+        for bad in ["scene 1 2 3", "scene 1 1 1 7", "scene -1 1 1 0", "dance"] {
+            assert!(sim.request(bad).is_err(), "{bad} accepted");
+        }
+        assert!(
+            sim.request("status")?
+                .starts_with("live mode: person 0.90 m")
+        );
         Ok(())
     }
 }

@@ -12,6 +12,8 @@
 //! * [`edges`] and [`skill::wire`] are the edge layouts between the robot, the planners and
 //!   the execution supervisor; [`ring`] carries event streams (requests, signals) losslessly
 //!   over latest-value edges.
+//! * [`direct`] is the robot side of the tactile direct mode: finger offsets move the TCP and
+//!   head from their touch-down pose while no skill holds the arm (`robot.skills`, `direct`).
 //! * `modules` wraps the simulation as `robot.sim` and the two planners as `robot.skills`.
 //!
 //! ```
@@ -31,6 +33,7 @@
 //! assert_eq!(signal, Some(SkillSignal { instance: 1, kind: SignalKind::Done }));
 //! ```
 
+pub mod direct;
 pub mod driver;
 pub mod edges;
 pub mod hand;

@@ -7,7 +7,8 @@
 //! JMerlin/Graffiti stroke alphabet (Fig. 4.8 of the thesis is missing from the seed text, so
 //! these shapes are this project's design):
 //!
-//! * the command letters of the DFA's SIGMA (section 4.4): a c d e f g h i k l m o p q r s u z,
+//! * the command letters of the DFA's SIGMA (section 4.4): a c d e f g h i k l m o p q r s t u z
+//!   (t as in Graffiti: the bar left to right, then down),
 //!   with `l` written as an L (down, then right) so it differs from `i` (a plain down stroke),
 //!   and `o` drawn counter-clockwise from the top;
 //! * `at` (@), `ampersand` (&) and `slash` (/), the other SIGMA symbols;
@@ -38,6 +39,7 @@ pub const CLASSES: &[&str] = &[
     "q",
     "r",
     "s",
+    "t",
     "u",
     "z",
     "at",
@@ -128,6 +130,8 @@ fn shape(class: &str) -> Option<Vec<(f64, f64)>> {
             arc(0.5, 0.25, 0.3, -20.0, -270.0),
             arc(0.5, 0.75, 0.3, -90.0, 160.0),
         ]),
+        // Graffiti's t: the bar from the left, then down from its right end (one stroke).
+        "t" => line(&[(0.0, -0.6), (1.0, -0.6), (1.0, 1.0)]),
         "u" => join(&[
             line(&[(0.0, 0.0)]),
             arc(0.45, 0.55, 0.45, 180.0, 0.0),

@@ -80,5 +80,25 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// The on-demand pad (`tactile.sensor` in the running system): rendering one frame with one
+/// live finger (what a module cycle costs when a frame is due, once per 20 ms at 50 frames/s).
+fn pad(c: &mut Criterion) {
+    let mut p = Pad::new(SimConfig::default(), Variation::default());
+    p.request(PadCommand::Touch {
+        finger: 0,
+        x: 3.0,
+        y: 3.0,
+    })
+    .unwrap();
+    let mut t = 0.0;
+    c.bench_function("pad: render one frame, one live finger (12 x 16)", |b| {
+        b.iter(|| {
+            // Polls at the frame period, so every poll renders.
+            t += 0.02;
+            std::hint::black_box(p.poll(t).is_some())
+        })
+    });
+}
+
+criterion_group!(benches, bench, pad);
 criterion_main!(benches);

@@ -14,6 +14,8 @@
 //!   [`SymbolKind`] (the functions of Table 4.1 are public in [`table41`]).
 //!
 //! [`Pipeline`] runs the whole chain; [`modules`] wraps the stages as `mca_core` modules.
+//! [`Pad`] is the simulated sensor on demand: gestures, letters and finger paths queued by
+//! text requests ([`PadCommand`]), which `tactile.sensor` answers.
 //!
 //! ```
 //! use mca_tactile::*;
@@ -33,6 +35,7 @@ mod classify;
 mod frame;
 mod image;
 pub mod modules;
+mod pad;
 mod path;
 mod pipeline;
 mod record;
@@ -46,6 +49,9 @@ pub use classify::{ClassifierParams, Recognition, SymbolFeatures, SymbolKind, cl
 pub use frame::{Frame, FrameParseError, Geometry};
 pub use image::{Contact, ContactExtractor, DEFAULT_THRESHOLD, ImageParams, contacts};
 pub use modules::register;
+pub use pad::{
+    Item as PadItem, LIVE_FINGERS, PAD_HELP, Pad, PadCommand, PadStatus, letter, path_item,
+};
 pub use path::{AssemblerParams, Path, PathPoint, Symbol, SymbolAssembler};
 pub use pipeline::{Event, Pipeline, PipelineParams};
 pub use record::Recording;

@@ -1,7 +1,14 @@
 //! The tactile chain as `mca_core` modules, three types wired sensor edge to sensor edge:
 //!
-//! * `tactile.sensor` (simulated DSAMOD-6 or replay) — sensor_out: `seq` (frame counter, +1 per
-//!   new frame), `t` (frame time, s), `cell0` .. `cell{rows*cols-1}` (row-major raw values).
+//! * `tactile.sensor` (simulated DSAMOD-6 on demand, or replay) — sensor_out: `seq` (frame
+//!   counter, +1 per new frame), `t` (frame time, s), `busy` (1 while a requested item plays or
+//!   a live finger touches), `queued` (items waiting), `done_seq` (+1 per finished item: its
+//!   script and the `gap` after it), `cell0` .. `cell{rows*cols-1}` (row-major raw values).
+//!   Text requests (`mca admin request sensor '...'`) write on the pad, see [`crate::Pad`]:
+//!   `play NAME [NAME ...]`, `draw FINGER X,Y [X,Y ...] [over SECONDS]`, `touch FINGER X Y`,
+//!   `move FINGER X Y`, `lift FINGER`, `clear`, `status`. The `gesture` parameter plays in a
+//!   loop while nothing is requested (`none`: idle until asked). With `blackboard = true` every
+//!   frame also goes to the blackboard port `frames` ([`encode_frame_board`] layout).
 //! * `tactile.contacts` (image processing + tracking) — sensor_in: the sensor's edge;
 //!   sensor_out: `seq` (input frame counter), `count` (contacts found, may exceed the slots),
 //!   then per slot i < `max_contacts`: `x{i}`, `y{i}` (centroid, cells), `pressure{i}` (peak
@@ -12,26 +19,29 @@
 //!   stroke), `seq` (+1 for every finished symbol, so equal ids in a row stay distinguishable),
 //!   `active` (1 while a symbol is being entered), then the [`SymbolFeatures`]: `fingers`,
 //!   `pressure`, `duration` (s), `speed` (mm/s), `length` (mm), `direction` (rad), `arc_angle`
-//!   (rad), `spread_start`, `spread_end`, `size` (mm), `x`, `y` (mm).
+//!   (rad), `spread_start`, `spread_end`, `size` (mm), `x`, `y` (mm); then the live primary
+//!   contact [`LIVE_OUT`]: `touching`, `cx`, `cy` (cells), `cpressure`.
 //!
 //! Port names are resolved to indices when a module is built; cycles only index slices.
 
 use std::path::PathBuf;
 
 use mca_core::{
-    BuildError, Cycle, EdgeSpec, Interface, Module, ModuleDescriptor, ModuleError, ParamSet,
-    ParamSpec, ParamValue, Registry, RegistryError, SenseIo,
+    BlackboardAccess, BlackboardWriter, BuildError, Cycle, EdgeSpec, Interface, Module,
+    ModuleDescriptor, ModuleError, ParamSet, ParamSpec, ParamValue, Registry, RegistryError,
+    SenseIo,
 };
 
 use crate::classify::{ClassifierParams, SymbolFeatures, SymbolKind, classify};
 use crate::frame::{Frame, Geometry};
 use crate::image::{Contact, ContactExtractor, DEFAULT_THRESHOLD, ImageParams};
+use crate::pad::{Pad, PadCommand};
 use crate::path::{AssemblerParams, Symbol, SymbolAssembler};
 use crate::record::Recording;
-use crate::sim::{SimConfig, SimulatedDsamod6};
+use crate::sim::SimConfig;
 use crate::source::{Reading, ReplaySource, Sample, TactileSource};
 use crate::stroke::StrokeParams;
-use crate::synth::{Variation, gesture};
+use crate::synth::Variation;
 use crate::track::{TrackedContact, Tracker, TrackerParams};
 
 /// Registers `tactile.sensor`, `tactile.contacts` and `tactile.recognizer`.
@@ -93,7 +103,7 @@ fn sensor_params() -> Vec<ParamSpec> {
         ParamSpec::str(
             "gesture",
             "prismatic2",
-            "symbol the simulator plays in a loop, or 'none'",
+            "symbol the simulator plays in a loop while no request is pending, or 'none'",
         ),
         ParamSpec::f64(
             "pressure_kpa",
@@ -102,6 +112,12 @@ fn sensor_params() -> Vec<ParamSpec> {
         )
         .range(1.0, 250.0),
         ParamSpec::f64("duration", 0.8, "duration of the simulated gesture, s").range(0.05, 10.0),
+        ParamSpec::f64(
+            "gap",
+            0.8,
+            "pause after each requested item, s (lets recognisers finish before the next)",
+        )
+        .range(0.0, 10.0),
         ParamSpec::f64("noise", 8.0, "simulated cell noise, standard deviation")
             .range(0.0, 1000.0)
             .startup_only(),
@@ -109,20 +125,75 @@ fn sensor_params() -> Vec<ParamSpec> {
             .range(1.0, 1000.0)
             .startup_only(),
         ParamSpec::i64("seed", 1, "random seed of the simulation").startup_only(),
+        ParamSpec::bool(
+            "blackboard",
+            false,
+            "also write every frame to the blackboard port 'frames'",
+        )
+        .startup_only(),
     ]);
     v
+}
+
+/// The blackboard port `tactile.sensor` writes frames to (parameter `blackboard = true`).
+pub const FRAMES_PORT: &str = "frames";
+
+/// Bytes of the frame header on the `frames` blackboard: `seq` (u64), `t` (f64, s), `rows`,
+/// `cols` (u32), all little-endian; the cells follow row-major as u16.
+pub const FRAME_HEADER: usize = 24;
+
+/// Size of the `frames` blackboard for a geometry.
+pub fn frame_board_size(g: &Geometry) -> usize {
+    FRAME_HEADER + 2 * g.cells()
+}
+
+/// Writes one frame in the `frames` blackboard layout into `area` (cells clamped to u16).
+pub fn encode_frame_board(seq: u64, t: f64, f: &Frame, area: &mut [u8]) {
+    let g = f.geometry;
+    let mut head = [0u8; FRAME_HEADER];
+    head[..8].copy_from_slice(&seq.to_le_bytes());
+    head[8..16].copy_from_slice(&t.to_le_bytes());
+    head[16..20].copy_from_slice(&(g.rows as u32).to_le_bytes());
+    head[20..24].copy_from_slice(&(g.cols as u32).to_le_bytes());
+    let n = head.len().min(area.len());
+    area[..n].copy_from_slice(&head[..n]);
+    let cells = area.get_mut(FRAME_HEADER..).unwrap_or_default();
+    for (dst, v) in cells.chunks_exact_mut(2).zip(&f.values) {
+        dst.copy_from_slice(&(v.round().clamp(0.0, 65535.0) as u16).to_le_bytes());
+    }
+}
+
+/// Reads the `frames` blackboard: `(seq, t, rows, cols, cells)`; `None` when the bytes are
+/// shorter than their header says.
+pub fn decode_frame_board(bytes: &[u8]) -> Option<(u64, f64, usize, usize, Vec<f64>)> {
+    let u64_at = |i: usize| Some(u64::from_le_bytes(bytes.get(i..i + 8)?.try_into().ok()?));
+    let u32_at = |i: usize| Some(u32::from_le_bytes(bytes.get(i..i + 4)?.try_into().ok()?));
+    let seq = u64_at(0)?;
+    let t = f64::from_bits(u64_at(8)?);
+    let (rows, cols) = (u32_at(16)? as usize, u32_at(20)? as usize);
+    let cells = bytes.get(FRAME_HEADER..FRAME_HEADER + 2 * rows.checked_mul(cols)?)?;
+    let values = cells
+        .chunks_exact(2)
+        .map(|c| f64::from(u16::from_le_bytes([c[0], c[1]])))
+        .collect();
+    Some((seq, t, rows, cols, values))
 }
 
 struct SensorModule {
     geometry: Geometry,
     replay: Option<PathBuf>,
-    source: Option<Box<dyn TactileSource>>,
-    sim: SimConfig,
-    variation: Variation,
+    source: Option<ReplaySource>,
+    pad: Pad,
     gesture: Option<SymbolKind>,
+    variation: Variation,
+    use_board: bool,
+    board: Option<Box<dyn BlackboardWriter>>,
     seq: u64,
     i_seq: usize,
     i_t: usize,
+    i_busy: usize,
+    i_queued: usize,
+    i_done: usize,
     i_cell0: usize,
 }
 
@@ -153,96 +224,146 @@ impl SensorModule {
             spec.index_of(n)
                 .ok_or_else(|| BuildError::Invalid(format!("no element {n}")))
         };
-        Ok(SensorModule {
+        let sim = SimConfig {
+            geometry,
+            noise: p.f64("noise")?,
+            frame_rate: p.f64("frame_rate")?,
+            seed: p.i64("seed")? as u64,
+            ..SimConfig::default()
+        };
+        let variation = Variation {
+            pressure_kpa: p.f64("pressure_kpa")?,
+            duration_s: p.f64("duration")?,
+            scale: 1.0,
+            seed: p.i64("seed")? as u64,
+        };
+        let mut m = SensorModule {
             geometry,
             replay,
             source: None,
-            sim: SimConfig {
-                geometry,
-                noise: p.f64("noise")?,
-                frame_rate: p.f64("frame_rate")?,
-                seed: p.i64("seed")? as u64,
-                ..SimConfig::default()
-            },
-            variation: Variation {
-                pressure_kpa: p.f64("pressure_kpa")?,
-                duration_s: p.f64("duration")?,
-                scale: 1.0,
-                seed: p.i64("seed")? as u64,
-            },
+            pad: Pad::new(sim, variation),
             gesture: parse_gesture(p.str("gesture")?).map_err(BuildError::Invalid)?,
+            variation,
+            use_board: p.bool("blackboard")?,
+            board: None,
             seq: 0,
             i_seq: index("seq")?,
             i_t: index("t")?,
+            i_busy: index("busy")?,
+            i_queued: index("queued")?,
+            i_done: index("done_seq")?,
             i_cell0: index("cell0")?,
-        })
+        };
+        m.pad.gap = p.f64("gap")?;
+        m.reloop();
+        Ok(m)
     }
 
-    fn simulator(&self) -> SimulatedDsamod6 {
-        let script = self
-            .gesture
-            .map(|k| gesture(k, &self.variation, &self.geometry))
-            .unwrap_or_default();
-        SimulatedDsamod6::new(self.sim, script, true)
+    fn reloop(&mut self) {
+        self.pad.set_variation(self.variation);
+        let item = self.gesture.and_then(|k| self.pad.item(k.name()).ok());
+        self.pad.set_loop(item);
+    }
+
+    fn publish(&mut self, t: f64, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
+        self.seq += 1;
+        io.sensor_out.set(self.i_seq, self.seq as f64);
+        io.sensor_out.set(self.i_t, t);
+        Ok(())
     }
 }
 
 fn sensor_spec(g: &Geometry) -> EdgeSpec {
-    let mut names = vec!["seq".to_string(), "t".to_string()];
+    let mut names: Vec<String> = ["seq", "t", "busy", "queued", "done_seq"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     names.extend((0..g.cells()).map(|i| format!("cell{i}")));
     EdgeSpec::new(names)
 }
 
 impl Module for SensorModule {
     fn interface(&self) -> Interface {
-        Interface::new().sensor_out(sensor_spec(&self.geometry))
+        let i = Interface::new().sensor_out(sensor_spec(&self.geometry));
+        if self.use_board {
+            i.writes(FRAMES_PORT, frame_board_size(&self.geometry))
+        } else {
+            i
+        }
     }
 
     fn init(&mut self) -> Result<(), ModuleError> {
-        let source: Box<dyn TactileSource> = match &self.replay {
-            Some(path) => {
-                let rec = Recording::load(path).map_err(|e| ModuleError::fatal(e.to_string()))?;
-                let (g, want) = (rec.geometry, self.geometry);
-                if (g.rows, g.cols) != (want.rows, want.cols) {
-                    return Err(ModuleError::fatal(format!(
-                        "{}: {} x {} cells, the module is configured for {} x {}",
-                        path.display(),
-                        g.rows,
-                        g.cols,
-                        want.rows,
-                        want.cols
-                    )));
-                }
-                Box::new(ReplaySource::new(rec))
+        if let Some(path) = &self.replay {
+            let rec = Recording::load(path).map_err(|e| ModuleError::fatal(e.to_string()))?;
+            let (g, want) = (rec.geometry, self.geometry);
+            if (g.rows, g.cols) != (want.rows, want.cols) {
+                return Err(ModuleError::fatal(format!(
+                    "{}: {} x {} cells, the module is configured for {} x {}",
+                    path.display(),
+                    g.rows,
+                    g.cols,
+                    want.rows,
+                    want.cols
+                )));
             }
-            None => Box::new(self.simulator()),
-        };
-        self.source = Some(source);
+            self.source = Some(ReplaySource::new(rec));
+        }
         Ok(())
     }
 
+    fn attach(&mut self, blackboards: &mut dyn BlackboardAccess) -> Result<(), ModuleError> {
+        if self.use_board {
+            match blackboards.writer(FRAMES_PORT) {
+                Ok(w) => self.board = Some(w),
+                Err(e) => tracing::warn!("no frames blackboard ({e}): frames go on the edge only"),
+            }
+        }
+        Ok(())
+    }
+
+    fn request(&mut self, text: &str) -> Result<String, ModuleError> {
+        if let Some(path) = &self.replay {
+            return Err(ModuleError::failed(format!(
+                "replaying {}: the pad takes requests only when it simulates (replay = \"\")",
+                path.display()
+            )));
+        }
+        let cmd = PadCommand::parse(text).map_err(ModuleError::failed)?;
+        self.pad.request(cmd).map_err(ModuleError::failed)
+    }
+
     fn sense(&mut self, cycle: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
-        if self.source.is_none() {
+        if self.replay.is_some() && self.source.is_none() {
             self.init()?;
         }
-        let Some(source) = self.source.as_mut() else {
+        let frame: Option<(f64, &Frame)> = match self.source.as_mut() {
+            Some(src) => match src
+                .poll(cycle.t())
+                .map_err(|e| ModuleError::failed(e.to_string()))?
+            {
+                Some(Reading {
+                    t,
+                    sample: Sample::Frame(f),
+                }) => Some((t, f)),
+                _ => None,
+            },
+            None => self.pad.poll(cycle.t()),
+        };
+        let Some((t, f)) = frame else {
             return Ok(());
         };
-        let reading = source
-            .poll(cycle.t())
-            .map_err(|e| ModuleError::failed(e.to_string()))?;
-        if let Some(Reading {
-            t,
-            sample: Sample::Frame(f),
-        }) = reading
-        {
-            self.seq += 1;
-            io.sensor_out.set(self.i_seq, self.seq as f64);
-            io.sensor_out.set(self.i_t, t);
-            let out = io.sensor_out.values_mut();
-            let n = f.values.len().min(out.len().saturating_sub(self.i_cell0));
-            out[self.i_cell0..self.i_cell0 + n].copy_from_slice(&f.values[..n]);
+        let out = io.sensor_out.values_mut();
+        let n = f.values.len().min(out.len().saturating_sub(self.i_cell0));
+        out[self.i_cell0..self.i_cell0 + n].copy_from_slice(&f.values[..n]);
+        if let Some(w) = self.board.as_mut() {
+            let seq = self.seq + 1;
+            w.write(&mut |area: &mut [u8]| encode_frame_board(seq, t, f, area))?;
         }
+        self.publish(t, io)?;
+        let st = self.pad.status();
+        io.sensor_out.set(self.i_busy, f64::from(u8::from(st.busy)));
+        io.sensor_out.set(self.i_queued, st.queued as f64);
+        io.sensor_out.set(self.i_done, st.done_seq as f64);
         Ok(())
     }
 
@@ -252,19 +373,16 @@ impl Module for SensorModule {
         _v: &ParamValue,
         p: &ParamSet,
     ) -> Result<(), ModuleError> {
+        let err = |e: mca_core::ParamError| ModuleError::failed(e.to_string());
         if matches!(name, "gesture" | "pressure_kpa" | "duration") && self.replay.is_none() {
-            self.gesture = parse_gesture(
-                p.str("gesture")
-                    .map_err(|e| ModuleError::failed(e.to_string()))?,
-            )
-            .map_err(ModuleError::failed)?;
-            self.variation.pressure_kpa = p
-                .f64("pressure_kpa")
-                .map_err(|e| ModuleError::failed(e.to_string()))?;
-            self.variation.duration_s = p
-                .f64("duration")
-                .map_err(|e| ModuleError::failed(e.to_string()))?;
-            self.source = Some(Box::new(self.simulator()));
+            self.gesture =
+                parse_gesture(p.str("gesture").map_err(err)?).map_err(ModuleError::failed)?;
+            self.variation.pressure_kpa = p.f64("pressure_kpa").map_err(err)?;
+            self.variation.duration_s = p.f64("duration").map_err(err)?;
+            self.reloop();
+        }
+        if name == "gap" {
+            self.pad.gap = p.f64("gap").map_err(err)?;
         }
         Ok(())
     }
@@ -557,8 +675,9 @@ fn recognizer_config(
     ))
 }
 
-/// The `tactile.recognizer` sensor_out element names, in order (translators wire against it).
-pub const SYMBOL_OUT: [&str; 15] = [
+/// The `tactile.recognizer` sensor_out element names, in order (translators wire against it):
+/// the finished symbol's 15, then the live primary contact's 4 ([`LIVE_OUT`]).
+pub const SYMBOL_OUT: [&str; 19] = [
     "symbol",
     "seq",
     "active",
@@ -574,7 +693,17 @@ pub const SYMBOL_OUT: [&str; 15] = [
     "size",
     "x",
     "y",
+    "touching",
+    "cx",
+    "cy",
+    "cpressure",
 ];
+
+/// The live elements at the end of [`SYMBOL_OUT`], refreshed every frame: `touching` (contacts
+/// on the sensor now), `cx`, `cy` (the primary contact, the one with the oldest track, in
+/// cells), `cpressure` (its pressure, 0-1). They let the language see strokes while they are
+/// drawn (button, indirect and direct modes) and feed a handwriting recogniser.
+pub const LIVE_OUT: [&str; 4] = ["touching", "cx", "cy", "cpressure"];
 
 struct RecognizerModule {
     n: usize,
@@ -585,7 +714,7 @@ struct RecognizerModule {
     last_seq: f64,
     seq: u64,
     contacts: Vec<TrackedContact>,
-    out: [usize; 15],
+    out: [usize; 19],
 }
 
 impl RecognizerModule {
@@ -593,7 +722,7 @@ impl RecognizerModule {
         let n = p.i64("max_contacts")? as usize;
         let (pitch_mm, assembler, classifier) = recognizer_config(p)?;
         let spec = EdgeSpec::new(SYMBOL_OUT);
-        let mut out = [0; 15];
+        let mut out = [0; 19];
         for (k, name) in SYMBOL_OUT.iter().enumerate() {
             out[k] = spec
                 .index_of(name)
@@ -680,6 +809,21 @@ impl Module for RecognizerModule {
             }
             io.sensor_out
                 .set(self.out[2], f64::from(u8::from(!self.contacts.is_empty())));
+            // The primary contact is the oldest track: slots are ranked by strength, and the
+            // finger that started the stroke must keep driving it.
+            let primary = self.contacts.iter().min_by_key(|c| c.id);
+            let live = match primary {
+                Some(c) => [
+                    self.contacts.len() as f64,
+                    c.contact.x,
+                    c.contact.y,
+                    c.contact.peak,
+                ],
+                None => [0.0; 4],
+            };
+            for (i, v) in self.out[15..].iter().zip(live) {
+                io.sensor_out.set(*i, v);
+            }
             self.assembler
                 .push(cycle.t(), &self.contacts, &self.geometry)
         } else {
@@ -786,6 +930,112 @@ mod tests {
         );
         let seqs: Vec<f64> = seen.iter().map(|s| s.1).collect();
         assert_eq!(seqs, (1..=seen.len()).map(|i| i as f64).collect::<Vec<_>>());
+    }
+
+    /// A writer that keeps the last area it was given.
+    struct Board(std::sync::Arc<std::sync::Mutex<Vec<u8>>>, usize);
+
+    impl BlackboardWriter for Board {
+        fn size(&self) -> usize {
+            self.1
+        }
+        fn write(&mut self, fill: &mut dyn FnMut(&mut [u8])) -> Result<u64, ModuleError> {
+            let mut area = vec![0u8; self.1];
+            fill(&mut area);
+            *self.0.lock().unwrap() = area;
+            Ok(1)
+        }
+    }
+
+    struct Access(Board);
+
+    impl BlackboardAccess for Access {
+        fn writer(&mut self, _port: &str) -> Result<Box<dyn BlackboardWriter>, ModuleError> {
+            Ok(Box::new(Board(self.0.0.clone(), self.0.1)))
+        }
+        fn reader(
+            &mut self,
+            _port: &str,
+        ) -> Result<Box<dyn mca_core::BlackboardReader>, ModuleError> {
+            Err(ModuleError::failed("no readers here"))
+        }
+    }
+
+    #[test]
+    fn requested_items_play_once_count_and_reach_the_blackboard() {
+        let mut r = Registry::new();
+        register(&mut r).unwrap();
+        let mut sensor = build(
+            &r,
+            "tactile.sensor",
+            &[
+                ("gesture", ParamValue::Str("none".into())),
+                ("blackboard", ParamValue::Bool(true)),
+            ],
+        );
+        let i = sensor.interface();
+        assert_eq!(i.writes[0].port, FRAMES_PORT);
+        assert_eq!(i.writes[0].size, FRAME_HEADER + 2 * 192);
+        let shared = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        sensor
+            .attach(&mut Access(Board(shared.clone(), i.writes[0].size)))
+            .unwrap();
+        let answer = sensor.request("play hook").unwrap();
+        assert!(answer.contains("done_seq reaches 1"), "{answer}");
+        assert!(sensor.request("play wave").is_err());
+        let spec = i.sensor_out.clone();
+        let at = |n: &str| spec.index_of(n).unwrap();
+        let mut out = vec![0.0; spec.width()];
+        let mut busy_seen = false;
+        let mut max_cell: f64 = 0.0;
+        for k in 0..3000u64 {
+            let cycle = Cycle {
+                count: k,
+                now: Duration::from_millis(k),
+                period: Duration::from_millis(1),
+            };
+            let mut io = SenseIo {
+                sensor_in: EdgeIn::new(&[], &[]),
+                control_in: EdgeIn::new(&[], &[]),
+                sensor_out: EdgeOut::new(&mut out),
+            };
+            sensor.sense(&cycle, &mut io).unwrap();
+            busy_seen |= out[at("busy")] == 1.0;
+            max_cell = max_cell.max(out[at("cell0")..].iter().fold(0.0, |a, b| a.max(*b)));
+        }
+        assert!(busy_seen);
+        assert_eq!(
+            out[at("done_seq")],
+            1.0,
+            "played once: the hook and its gap"
+        );
+        assert_eq!(out[at("busy")], 0.0);
+        assert!(max_cell > 1000.0, "the fingers pressed ({max_cell})");
+        let bytes = shared.lock().unwrap().clone();
+        let (seq, t, rows, cols, cells) = decode_frame_board(&bytes).unwrap();
+        assert_eq!((rows, cols, cells.len()), (12, 16, 192));
+        assert_eq!(
+            seq as f64,
+            out[at("seq")],
+            "the board holds the newest frame"
+        );
+        assert_eq!(t, out[at("t")]);
+        let edge: Vec<f64> = out[at("cell0")..].to_vec();
+        assert_eq!(cells, edge);
+        assert!(decode_frame_board(&bytes[..30]).is_none());
+    }
+
+    #[test]
+    fn a_replaying_sensor_refuses_requests() {
+        let mut r = Registry::new();
+        register(&mut r).unwrap();
+        let mut m = build(
+            &r,
+            "tactile.sensor",
+            &[("replay", ParamValue::Str("/nonexistent/x.bin".into()))],
+        );
+        let e = m.request("play hook").unwrap_err().to_string();
+        assert!(e.contains("replaying /nonexistent/x.bin"), "{e}");
     }
 
     #[test]

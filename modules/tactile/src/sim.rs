@@ -211,6 +211,18 @@ fn render_into(
     noise: Option<&Normal<f64>>,
     rng: &mut ChaCha8Rng,
 ) {
+    render_keys(script.touching(t), config, frame, noise, rng);
+}
+
+/// Renders the fingers touching now (positions in cells) into `frame`, with the sensor's
+/// characteristic and noise: the one renderer behind [`SimulatedDsamod6`] and [`crate::Pad`].
+pub(crate) fn render_keys(
+    keys: impl Iterator<Item = FingerKey>,
+    config: &SimConfig,
+    frame: &mut Frame,
+    noise: Option<&Normal<f64>>,
+    rng: &mut ChaCha8Rng,
+) {
     let g = config.geometry;
     frame.geometry = g;
     frame.values.clear();
@@ -218,7 +230,7 @@ fn render_into(
     if g.cells() == 0 {
         return;
     }
-    for k in script.touching(t) {
+    for k in keys {
         let (s, c) = k.angle.sin_cos();
         let (ia, ib) = (
             1.0 / (2.0 * k.sigma_major.max(0.05).powi(2)),

@@ -1,91 +1,76 @@
-//! The sending half of a link: one thread per peer that consumes our edges. It subscribes to those
-//! edges' local services, dials the peer's bridge (with backoff), and forwards the newest sample
-//! of each edge. Latest-value: while a write blocks, newer samples overwrite older ones in the
-//! one-sample iceoryx2 buffer, so a slow link drops samples instead of queueing them.
+//! The sending half of a link to one peer that consumes our edges or blackboards.
+//!
+//! A connector thread ([`Dialler::connect_loop`]) dials the peer's bridge with backoff, says
+//! hello and hands each accepted connection to the peer's link thread ([`crate::peer`]), then
+//! waits until that thread reports the connection lost. The link thread owns the [`Outgoing`]
+//! side: it subscribes to the edges' local services and reads the blackboards, and forwards the
+//! newest sample of each edge and the newest version of each blackboard (whole). Latest-value:
+//! while a write blocks, newer samples overwrite older ones in the one-sample iceoryx2 buffers,
+//! so a slow link drops samples instead of queueing them; a link that keeps up sends every
+//! sample, without waiting to coalesce.
+//!
+//! A sample goes out as one vectored write of a small stack header and the values where they lie
+//! in shared memory: no encoding per element, no copy, no allocation per frame.
 
-use std::borrow::Cow;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::time::Duration;
 
+use mca_blackboard::{BlackboardSet, Reader};
 use mca_config::Host;
 use mca_runtime::clock::mono_ns;
-use mca_runtime::transport::{EdgeSubscriber, Transport};
+use mca_runtime::transport::{EdgeNode, EdgeSubscriber};
 
-use crate::frame::Message;
-use crate::link::{Conn, FrameReader, ReadError, send};
+use crate::admin::Listings;
+use crate::frame::{Message, f64_bytes};
+use crate::link::{Conn, FrameReader, ReadError, send, send_board, send_sample};
 use crate::plan::Direction;
 use crate::tls::TlsContext;
-use crate::{LinkStats, PEER_TIMEOUT, REFRESH_NS};
+use crate::{LinkStats, PEER_TIMEOUT};
 
 /// First reconnect delay; doubles per failure up to [`MAX_BACKOFF`].
 const MIN_BACKOFF: Duration = Duration::from_millis(100);
 const MAX_BACKOFF: Duration = Duration::from_secs(2);
 /// A heartbeat goes out when nothing else did for this long.
 const HEARTBEAT_NS: u64 = 200_000_000;
-/// After the last sample, poll with `yield_now` this long before falling back to short sleeps:
-/// a ping-pong stays on the fast path, an idle bridge does not burn a core.
-const HOT_NS: u64 = 2_000_000;
-const COLD_SLEEP: Duration = Duration::from_micros(100);
 
-/// Everything the dialling thread needs.
+/// What the connector needs to dial one peer.
 pub struct Dialler {
     pub system: String,
     pub me: String,
-    pub prefix: String,
     pub peer: Host,
-    pub dir: Direction,
+    pub layout: u64,
     pub tls: Option<TlsContext>,
-    pub transport: Transport,
     pub stop: Arc<AtomicBool>,
     pub stats: Arc<LinkStats>,
 }
 
-enum Outcome {
-    /// The link broke; reconnect after backoff.
-    Lost(String),
-    Stopped,
-}
-
 impl Dialler {
-    /// Runs until the stop flag is set. Port setup errors are returned at once through `ready`.
-    pub fn run(self, ready: std::sync::mpsc::Sender<Result<(), String>>) {
-        let made = (|| {
-            let node = self
-                .transport
-                .node(&format!("bridge-{}-to-{}", self.me, self.peer.name))?;
-            let subs = self
-                .dir
-                .edges
-                .iter()
-                .map(|e| node.subscriber(&e.service(&self.prefix, &self.system)))
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok::<_, mca_runtime::TransportError>((node, subs))
-        })();
-        let (_node, mut subs) = match made {
-            Ok(x) => {
-                let _ = ready.send(Ok(()));
-                x
-            }
-            Err(e) => {
-                let _ = ready.send(Err(e.to_string()));
-                return;
-            }
-        };
+    /// Dials until the stop flag is set: hands each connection to the link thread through
+    /// `up`, then waits for the reason it was lost on `lost` before dialling again.
+    pub fn connect_loop(self, up: Sender<Box<dyn Conn>>, lost: Receiver<String>) {
         let mut backoff = MIN_BACKOFF;
         let mut last_error = String::new();
         while !self.stop.load(Ordering::Relaxed) {
             match self.connect() {
-                Ok(mut conn) => {
-                    tracing::info!(peer = %self.peer.name, "link to {} ({}) up: sending {} edge(s)", self.peer.name, self.peer.address, self.dir.edges.len());
+                Ok(conn) => {
                     self.stats.connects.fetch_add(1, Ordering::Relaxed);
                     backoff = MIN_BACKOFF;
                     last_error.clear();
-                    match self.forward(&mut *conn, &mut subs) {
-                        Outcome::Stopped => return,
-                        Outcome::Lost(why) => {
-                            tracing::warn!(peer = %self.peer.name, "link to {} lost: {why}; reconnecting", self.peer.name)
+                    if up.send(conn).is_err() {
+                        return;
+                    }
+                    loop {
+                        match lost.recv_timeout(Duration::from_millis(100)) {
+                            Ok(why) => {
+                                tracing::warn!(peer = %self.peer.name, "link to {} lost: {why}; reconnecting", self.peer.name);
+                                break;
+                            }
+                            Err(RecvTimeoutError::Timeout)
+                                if !self.stop.load(Ordering::Relaxed) => {}
+                            Err(_) => return,
                         }
                     }
                 }
@@ -130,7 +115,7 @@ impl Dialler {
         let hello = Message::Hello {
             host: self.me.clone(),
             system: self.system.clone(),
-            layout: self.dir.layout(),
+            layout: self.layout,
         };
         let mut buf = Vec::new();
         send(&mut *conn, &hello, &mut buf).map_err(|e| format!("sending hello: {e}"))?;
@@ -144,71 +129,137 @@ impl Dialler {
             Err(e) => Err(format!("handshake: {e}")),
         }
     }
+}
 
-    /// Forwards new samples until the link breaks or the bridge stops.
-    fn forward(&self, conn: &mut dyn Conn, subs: &mut [EdgeSubscriber]) -> Outcome {
-        // u64::MAX: nothing sent on this link yet, so the current value of every edge goes out first.
-        let mut sent_seq = vec![u64::MAX; subs.len()];
-        let mut buf = Vec::with_capacity(1024);
-        let mut last_write = mono_ns();
-        let mut last_sample = last_write;
-        let mut last_refresh = 0;
-        loop {
-            if self.stop.load(Ordering::Relaxed) {
-                return Outcome::Stopped;
-            }
-            let mut any = false;
-            for (i, s) in subs.iter_mut().enumerate() {
-                if let Err(e) = s.poll() {
-                    tracing::debug!("{e}");
-                }
-                // Hand the replaced sample back at once: only the newest is kept borrowed.
-                s.release();
-                let (Some(h), Some(values)) = (s.header(), s.values()) else {
-                    continue;
-                };
-                if h.seq == sent_seq[i] {
-                    continue;
-                }
-                sent_seq[i] = h.seq;
-                let now = mono_ns();
-                let msg = Message::Sample {
-                    edge: i as u32,
-                    seq: h.seq,
-                    age_ns: now.saturating_sub(h.stamp_ns),
-                    flags: h.flags,
-                    values: Cow::Borrowed(values),
-                };
-                if let Err(e) = send(conn, &msg, &mut buf) {
-                    return Outcome::Lost(e.to_string());
-                }
-                self.stats.samples.fetch_add(1, Ordering::Relaxed);
-                self.stats
-                    .bytes
-                    .fetch_add(buf.len() as u64, Ordering::Relaxed);
-                last_write = now;
-                any = true;
-            }
-            let now = mono_ns();
-            if any {
-                last_sample = now;
-            } else if now - last_write > HEARTBEAT_NS {
-                if let Err(e) = send(conn, &Message::Heartbeat, &mut buf) {
-                    return Outcome::Lost(e.to_string());
-                }
-                last_write = now;
-            }
-            if now - last_refresh > REFRESH_NS {
-                last_refresh = now;
-                subs.iter().for_each(EdgeSubscriber::refresh);
-            }
-            if !any {
-                if now - last_sample < HOT_NS {
-                    std::thread::yield_now();
-                } else {
-                    std::thread::sleep(COLD_SLEEP);
-                }
-            }
-        }
+/// The local ports of the sending side and what the current connection has been sent.
+pub struct Outgoing {
+    subs: Vec<EdgeSubscriber>,
+    boards: Vec<Reader>,
+    _set: Option<BlackboardSet>,
+    sent_seq: Vec<u64>,
+    sent_version: Vec<u64>,
+    sent_listing: u64,
+    last_write: u64,
+    buf: Vec<u8>,
+    stats: Arc<LinkStats>,
+    listings: Arc<Listings>,
+}
+
+impl Outgoing {
+    /// Subscribes to the direction's edges and opens readers of its blackboards, under
+    /// `prefix`, on the calling thread's `node`.
+    pub fn new(
+        node: &EdgeNode,
+        dir: &Direction,
+        prefix: &str,
+        system: &str,
+        stats: Arc<LinkStats>,
+        listings: Arc<Listings>,
+    ) -> Result<Outgoing, String> {
+        let subs = dir
+            .edges
+            .iter()
+            .map(|e| node.subscriber(&e.service(prefix, system)))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())?;
+        let (set, boards) = if dir.boards.is_empty() {
+            (None, Vec::new())
+        } else {
+            let set = BlackboardSet::new(prefix).map_err(|e| e.to_string())?;
+            let boards = dir
+                .boards
+                .iter()
+                .map(|b| set.reader(&b.name).map(|r| r.expect_size(b.size)))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| e.to_string())?;
+            (Some(set), boards)
+        };
+        Ok(Outgoing {
+            sent_seq: vec![u64::MAX; subs.len()],
+            sent_version: vec![u64::MAX; boards.len()],
+            subs,
+            boards,
+            _set: set,
+            sent_listing: 0,
+            last_write: 0,
+            buf: Vec::with_capacity(1024),
+            stats,
+            listings,
+        })
     }
+
+    /// A new connection: the current value of every edge and blackboard goes out first
+    /// (u64::MAX is never a real sequence number), and this host's part listing.
+    pub fn reset(&mut self) {
+        self.sent_seq.fill(u64::MAX);
+        self.sent_version.fill(u64::MAX);
+        self.sent_listing = 0;
+        self.last_write = mono_ns();
+    }
+
+    /// Sends what is new; returns whether a sample or version went out, or why the
+    /// connection is lost.
+    pub fn step(&mut self, conn: &mut dyn Conn) -> Result<bool, String> {
+        let lost = |e: std::io::Error| e.to_string();
+        let mut any = false;
+        for (i, s) in self.subs.iter_mut().enumerate() {
+            if let Err(e) = s.poll() {
+                tracing::debug!("{e}");
+            }
+            // Hand the replaced sample back at once: only the newest is kept borrowed.
+            s.release();
+            let (Some(h), Some(values)) = (s.header(), s.values()) else {
+                continue;
+            };
+            if h.seq == self.sent_seq[i] {
+                continue;
+            }
+            self.sent_seq[i] = h.seq;
+            let now = mono_ns();
+            let age = now.saturating_sub(h.stamp_ns);
+            let n = send_sample(conn, i as u32, h.seq, age, h.flags, f64_bytes(values))
+                .map_err(lost)?;
+            count(&self.stats, n);
+            self.last_write = now;
+            any = true;
+        }
+        for (i, r) in self.boards.iter_mut().enumerate() {
+            if let Err(e) = r.poll() {
+                tracing::debug!("{e}");
+            }
+            let Some(v) = r.view() else {
+                continue;
+            };
+            if v.version == self.sent_version[i] {
+                continue;
+            }
+            self.sent_version[i] = v.version;
+            let age = v.age.as_nanos() as u64;
+            let n = send_board(conn, i as u32, v.version, age, v.bytes).map_err(lost)?;
+            count(&self.stats, n);
+            self.last_write = mono_ns();
+            any = true;
+        }
+        if let Some((n, json)) = self.listings.local_since(self.sent_listing) {
+            send(conn, &Message::Parts { json }, &mut self.buf).map_err(lost)?;
+            self.sent_listing = n;
+            self.last_write = mono_ns();
+        }
+        let now = mono_ns();
+        if !any && now - self.last_write > HEARTBEAT_NS {
+            send(conn, &Message::Heartbeat, &mut self.buf).map_err(lost)?;
+            self.last_write = now;
+        }
+        Ok(any)
+    }
+
+    /// Connects to publishers that appeared since the last call.
+    pub fn refresh(&self) {
+        self.subs.iter().for_each(EdgeSubscriber::refresh);
+    }
+}
+
+fn count(stats: &LinkStats, bytes: usize) {
+    stats.samples.fetch_add(1, Ordering::Relaxed);
+    stats.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
 }

@@ -4,30 +4,52 @@
 //! offset 0  magic    4 bytes  "MCAB"
 //! offset 4  version  u16 LE   PROTOCOL_VERSION; a peer with another version is refused
 //! offset 6  length   u32 LE   payload bytes, at most MAX_PAYLOAD
-//! offset 10 payload  bincode 2, standard config with fixed-width integers
+//! offset 10 payload  bincode 2, standard config with fixed-width integers, little endian
 //! ```
 //!
 //! The header is checked before the payload is read, so a peer of another version, a stray
 //! client or an oversized frame is rejected before anything is allocated for it.
+//!
+//! Samples and blackboard versions are the hot path. Their payload is a byte string (an edge's
+//! f64 elements as little-endian bytes), which bincode lays out as a `u64` length and the bytes,
+//! so [`encode_sample`]/[`encode_board`] write the fixed fields by hand into a small header and
+//! the bytes go out as they are (one copy by the kernel), and [`decode_payload`] hands them back
+//! borrowed from the receive buffer. The bytes are exactly what bincode's serde encoding of the
+//! same [`Message`] gives; a property test holds the two together.
 
 use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
+// The f64 payload goes on the wire as the host's own bytes, which are the little-endian ones the
+// format names; a big-endian port would need a byte swap in `f64_bytes`/`copy_f64`.
+#[cfg(target_endian = "big")]
+compile_error!("mca-bridge sends f64 payloads as native bytes and needs a little-endian target");
+
 /// First bytes of every frame.
 pub const MAGIC: [u8; 4] = *b"MCAB";
-/// Bumped on every incompatible change of [`Message`].
-pub const PROTOCOL_VERSION: u16 = 1;
+/// Bumped on every incompatible change of [`Message`]. 2: payloads as byte strings, blackboard
+/// versions and part listings.
+pub const PROTOCOL_VERSION: u16 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 10;
 /// Largest payload accepted: 16 MiB, two million f64 elements; far above any edge of the system.
+/// A blackboard larger than this is not bridged (the plan says so).
 pub const MAX_PAYLOAD: usize = 16 << 20;
+/// Frame header plus the fixed fields of a `Sample` (variant, edge, seq, age, flags, length).
+pub const SAMPLE_HEAD: usize = HEADER_LEN + 4 + 4 + 8 + 8 + 8 + 8;
+/// Frame header plus the fixed fields of a `Board` (variant, board, version, age, length).
+pub const BOARD_HEAD: usize = HEADER_LEN + 4 + 4 + 8 + 8 + 8;
+
+const SAMPLE_VARIANT: u32 = 3;
+const BOARD_VARIANT: u32 = 5;
 
 /// What bridges say to each other. The dialling bridge sends `Hello`, the listener answers
-/// `Welcome` or `Refuse`, then only `Sample` and `Heartbeat` flow, from dialler to listener.
+/// `Welcome` or `Refuse`, then only `Sample`, `Board`, `Parts` and `Heartbeat` flow, from
+/// dialler to listener. The variant order is part of the protocol.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Message<'a> {
-    /// First frame of a link: who dials, for which system, and a digest of the edges it will send.
+    /// First frame of a link: who dials, for which system, and a digest of what it will send.
     Hello {
         host: String,
         system: String,
@@ -38,16 +60,28 @@ pub enum Message<'a> {
     /// The listener refuses the link; the reason is logged on both sides.
     Refuse { reason: String },
     /// The newest value of one edge. `edge` indexes the pair's edge list both bridges derive from
-    /// the config; `age_ns` is how old the sample was on the sender's clock when sent.
+    /// the config; `age_ns` is how old the sample was on the sender's clock when sent; `bytes`
+    /// are the f64 elements, little endian.
     Sample {
         edge: u32,
         seq: u64,
         age_ns: u64,
         flags: u64,
-        values: Cow<'a, [f64]>,
+        bytes: Cow<'a, [u8]>,
     },
     /// Sent when nothing else was for a while, so a silent link is told from a dead one.
     Heartbeat,
+    /// The newest version of one blackboard, whole. `board` indexes the pair's blackboard list;
+    /// `version` is the writer's version number on the sending host.
+    Board {
+        board: u32,
+        version: u64,
+        age_ns: u64,
+        bytes: Cow<'a, [u8]>,
+    },
+    /// The sending host's parts as `mca admin ls --json` would list them there (a JSON array),
+    /// so the admin tool on the receiving host can list them too.
+    Parts { json: String },
 }
 
 impl Message<'_> {
@@ -59,6 +93,8 @@ impl Message<'_> {
             Message::Refuse { .. } => "refuse",
             Message::Sample { .. } => "sample",
             Message::Heartbeat => "heartbeat",
+            Message::Board { .. } => "board",
+            Message::Parts { .. } => "parts",
         }
     }
 }
@@ -90,20 +126,123 @@ fn config() -> impl bincode::config::Config {
         .with_limit::<MAX_PAYLOAD>()
 }
 
+fn put_header(out: &mut [u8], payload_len: usize) {
+    out[..4].copy_from_slice(&MAGIC);
+    out[4..6].copy_from_slice(&PROTOCOL_VERSION.to_le_bytes());
+    out[6..HEADER_LEN].copy_from_slice(&(payload_len as u32).to_le_bytes());
+}
+
 /// Appends one frame holding `msg` to `out` (cleared first, so a sender reuses one buffer).
+/// Samples and boards take the hand-written path, so their bytes are copied in one go.
 pub fn encode(msg: &Message<'_>, out: &mut Vec<u8>) -> Result<(), FrameError> {
     out.clear();
-    out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
-    out.extend_from_slice(&[0; 4]);
+    match msg {
+        Message::Sample {
+            edge,
+            seq,
+            age_ns,
+            flags,
+            bytes,
+        } => {
+            let mut head = [0; SAMPLE_HEAD];
+            let head = encode_sample(&mut head, *edge, *seq, *age_ns, *flags, bytes)?;
+            out.extend_from_slice(head);
+            out.extend_from_slice(bytes);
+            return Ok(());
+        }
+        Message::Board {
+            board,
+            version,
+            age_ns,
+            bytes,
+        } => {
+            let mut head = [0; BOARD_HEAD];
+            let head = encode_board(&mut head, *board, *version, *age_ns, bytes)?;
+            out.extend_from_slice(head);
+            out.extend_from_slice(bytes);
+            return Ok(());
+        }
+        _ => {}
+    }
+    out.extend_from_slice(&[0; HEADER_LEN]);
     bincode::serde::encode_into_std_write(msg, out, config())
         .map_err(|e| FrameError::Malformed(e.to_string()))?;
     let len = out.len() - HEADER_LEN;
     if len > MAX_PAYLOAD {
         return Err(FrameError::TooLarge(len));
     }
-    out[6..HEADER_LEN].copy_from_slice(&(len as u32).to_le_bytes());
+    put_header(out, len);
     Ok(())
+}
+
+/// Writes the frame header and fixed fields of a `Sample` whose payload is `bytes` into `head`;
+/// the frame is `head` followed by `bytes`.
+pub fn encode_sample<'h>(
+    head: &'h mut [u8; SAMPLE_HEAD],
+    edge: u32,
+    seq: u64,
+    age_ns: u64,
+    flags: u64,
+    bytes: &[u8],
+) -> Result<&'h [u8], FrameError> {
+    let len = SAMPLE_HEAD - HEADER_LEN + bytes.len();
+    if len > MAX_PAYLOAD {
+        return Err(FrameError::TooLarge(len));
+    }
+    put_header(head, len);
+    let mut at = HEADER_LEN;
+    let mut put = |b: &[u8]| {
+        head[at..at + b.len()].copy_from_slice(b);
+        at += b.len();
+    };
+    put(&SAMPLE_VARIANT.to_le_bytes());
+    put(&edge.to_le_bytes());
+    put(&seq.to_le_bytes());
+    put(&age_ns.to_le_bytes());
+    put(&flags.to_le_bytes());
+    put(&(bytes.len() as u64).to_le_bytes());
+    Ok(head)
+}
+
+/// As [`encode_sample`] for a `Board`.
+pub fn encode_board<'h>(
+    head: &'h mut [u8; BOARD_HEAD],
+    board: u32,
+    version: u64,
+    age_ns: u64,
+    bytes: &[u8],
+) -> Result<&'h [u8], FrameError> {
+    let len = BOARD_HEAD - HEADER_LEN + bytes.len();
+    if len > MAX_PAYLOAD {
+        return Err(FrameError::TooLarge(len));
+    }
+    put_header(head, len);
+    let mut at = HEADER_LEN;
+    let mut put = |b: &[u8]| {
+        head[at..at + b.len()].copy_from_slice(b);
+        at += b.len();
+    };
+    put(&BOARD_VARIANT.to_le_bytes());
+    put(&board.to_le_bytes());
+    put(&version.to_le_bytes());
+    put(&age_ns.to_le_bytes());
+    put(&(bytes.len() as u64).to_le_bytes());
+    Ok(head)
+}
+
+/// The f64 elements of an edge as the bytes a `Sample` carries.
+pub fn f64_bytes(values: &[f64]) -> &[u8] {
+    bytemuck::cast_slice(values)
+}
+
+/// Copies a `Sample`'s bytes into `out` as f64 elements; false when the length is not a whole
+/// number of elements of `out`'s length.
+pub fn copy_f64(bytes: &[u8], out: &mut [f64]) -> bool {
+    if bytes.len() != out.len() * 8 {
+        return false;
+    }
+    bytemuck::cast_slice_mut::<f64, u8>(out).copy_from_slice(bytes);
+    true
 }
 
 /// Checks a frame header and returns the payload length it announces.
@@ -126,8 +265,78 @@ pub fn decode_header(h: &[u8; HEADER_LEN]) -> Result<usize, FrameError> {
     Ok(len)
 }
 
-/// Decodes a payload whose length the header gave.
-pub fn decode_payload(p: &[u8]) -> Result<Message<'static>, FrameError> {
+/// Reads little-endian fixed-width fields off the front of a payload.
+struct Fields<'a>(&'a [u8]);
+
+impl<'a> Fields<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], FrameError> {
+        if self.0.len() < n {
+            return Err(FrameError::Malformed(format!(
+                "payload ends {} byte(s) short of a field",
+                n - self.0.len()
+            )));
+        }
+        let (a, b) = self.0.split_at(n);
+        self.0 = b;
+        Ok(a)
+    }
+    fn u32(&mut self) -> Result<u32, FrameError> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn u64(&mut self) -> Result<u64, FrameError> {
+        let b = self.take(8)?;
+        let mut a = [0; 8];
+        a.copy_from_slice(b);
+        Ok(u64::from_le_bytes(a))
+    }
+    /// A bincode byte string: u64 length, then the bytes, which must end the payload.
+    fn bytes_to_end(&mut self) -> Result<&'a [u8], FrameError> {
+        let n = self.u64()?;
+        let left = self.0.len();
+        match usize::try_from(n) {
+            Ok(n) if n <= left => {
+                let b = self.take(n)?;
+                if self.0.is_empty() {
+                    Ok(b)
+                } else {
+                    Err(FrameError::Trailing(self.0.len()))
+                }
+            }
+            _ => Err(FrameError::Malformed(format!(
+                "byte string of {n} byte(s) in {left} remaining"
+            ))),
+        }
+    }
+}
+
+/// Decodes a payload whose length the header gave. Sample and board bytes stay borrowed.
+pub fn decode_payload(p: &[u8]) -> Result<Message<'_>, FrameError> {
+    let mut f = Fields(p);
+    match f.u32() {
+        Ok(SAMPLE_VARIANT) => {
+            let (edge, seq, age_ns, flags) = (f.u32()?, f.u64()?, f.u64()?, f.u64()?);
+            let bytes = Cow::Borrowed(f.bytes_to_end()?);
+            return Ok(Message::Sample {
+                edge,
+                seq,
+                age_ns,
+                flags,
+                bytes,
+            });
+        }
+        Ok(BOARD_VARIANT) => {
+            let (board, version, age_ns) = (f.u32()?, f.u64()?, f.u64()?);
+            let bytes = Cow::Borrowed(f.bytes_to_end()?);
+            return Ok(Message::Board {
+                board,
+                version,
+                age_ns,
+                bytes,
+            });
+        }
+        _ => {}
+    }
     let (msg, used): (Message<'static>, usize) = bincode::serde::decode_from_slice(p, config())
         .map_err(|e| FrameError::Malformed(e.to_string()))?;
     if used != p.len() {
@@ -138,9 +347,18 @@ pub fn decode_payload(p: &[u8]) -> Result<Message<'static>, FrameError> {
 
 /// Decodes the first frame of `buf`: `Ok(None)` while it is incomplete, else the message and the
 /// bytes it took. The header is judged as soon as its ten bytes are there.
-pub fn decode(buf: &[u8]) -> Result<Option<(Message<'static>, usize)>, FrameError> {
+pub fn decode(buf: &[u8]) -> Result<Option<(Message<'_>, usize)>, FrameError> {
+    match frame_len(buf)? {
+        Some(n) => Ok(Some((decode_payload(&buf[HEADER_LEN..n])?, n))),
+        None => Ok(None),
+    }
+}
+
+/// The length of the first frame of `buf` once all of it is there (`Ok(None)` before), after
+/// checking its header. A wrong magic is reported from the first byte, so a stray client is
+/// dropped at once.
+pub fn frame_len(buf: &[u8]) -> Result<Option<usize>, FrameError> {
     let Some(h) = buf.first_chunk::<HEADER_LEN>() else {
-        // A wrong magic is reported as early as possible, so a stray client is dropped at once.
         let n = buf.len().min(4);
         if buf[..n] != MAGIC[..n] {
             let mut m = [0; 4];
@@ -149,11 +367,8 @@ pub fn decode(buf: &[u8]) -> Result<Option<(Message<'static>, usize)>, FrameErro
         }
         return Ok(None);
     };
-    let len = decode_header(h)?;
-    let Some(payload) = buf.get(HEADER_LEN..HEADER_LEN + len) else {
-        return Ok(None);
-    };
-    Ok(Some((decode_payload(payload)?, HEADER_LEN + len)))
+    let n = HEADER_LEN + decode_header(h)?;
+    Ok((buf.len() >= n).then_some(n))
 }
 
 #[cfg(test)]
@@ -161,14 +376,23 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn sample(values: Vec<f64>) -> Message<'static> {
+    fn sample(values: &[f64]) -> Message<'static> {
         Message::Sample {
             edge: 3,
             seq: 7,
             age_ns: 1200,
             flags: 0,
-            values: Cow::Owned(values),
+            bytes: Cow::Owned(f64_bytes(values).to_vec()),
         }
+    }
+
+    /// The frame bincode's serde encoding gives, which the hand-written paths must equal.
+    fn reference(msg: &Message<'_>) -> Vec<u8> {
+        let payload = bincode::serde::encode_to_vec(msg, config()).unwrap();
+        let mut out = vec![0; HEADER_LEN];
+        put_header(&mut out, payload.len());
+        out.extend_from_slice(&payload);
+        out
     }
 
     #[test]
@@ -180,6 +404,24 @@ mod tests {
         // Fixed-width encoding: the variant index is a u32.
         assert_eq!(u32::from_le_bytes([out[6], out[7], out[8], out[9]]), 4);
         assert_eq!(out.len(), HEADER_LEN + 4);
+    }
+
+    #[test]
+    fn sample_bytes_are_the_elements_little_endian_after_the_fixed_fields() {
+        let mut out = Vec::new();
+        encode(&sample(&[1.5, -2.0]), &mut out).unwrap();
+        assert_eq!(out.len(), SAMPLE_HEAD + 16);
+        assert_eq!(&out[SAMPLE_HEAD - 8..SAMPLE_HEAD], &16u64.to_le_bytes());
+        assert_eq!(&out[SAMPLE_HEAD..SAMPLE_HEAD + 8], &1.5f64.to_le_bytes());
+        let Some((Message::Sample { bytes, .. }, _)) = decode(&out).unwrap() else {
+            panic!("not a sample");
+        };
+        // Borrowed from the buffer: nothing is copied on decode.
+        assert!(matches!(bytes, Cow::Borrowed(_)));
+        let mut back = [0.0; 2];
+        assert!(copy_f64(&bytes, &mut back));
+        assert_eq!(back, [1.5, -2.0]);
+        assert!(!copy_f64(&bytes, &mut [0.0; 3]));
     }
 
     #[test]
@@ -207,6 +449,11 @@ mod tests {
             decode(&h).unwrap_err(),
             FrameError::TooLarge(MAX_PAYLOAD + 1)
         );
+        let big = vec![0u8; MAX_PAYLOAD];
+        assert!(matches!(
+            encode_board(&mut [0; BOARD_HEAD], 0, 1, 0, &big),
+            Err(FrameError::TooLarge(_))
+        ));
     }
 
     #[test]
@@ -222,14 +469,16 @@ mod tests {
     #[test]
     fn a_sample_length_beyond_the_payload_is_malformed() {
         let mut out = Vec::new();
-        encode(&sample(vec![1.0, 2.0]), &mut out).unwrap();
-        // The element count sits after the variant index and four fixed-width fields.
-        let at = HEADER_LEN + 4 + 4 + 8 + 8 + 8;
-        out[at..at + 8].copy_from_slice(&u64::MAX.to_le_bytes());
+        encode(&sample(&[1.0, 2.0]), &mut out).unwrap();
+        out[SAMPLE_HEAD - 8..SAMPLE_HEAD].copy_from_slice(&u64::MAX.to_le_bytes());
         assert!(matches!(decode(&out), Err(FrameError::Malformed(_))));
+        // A byte string shorter than the rest of the payload leaves trailing bytes.
+        out[SAMPLE_HEAD - 8..SAMPLE_HEAD].copy_from_slice(&8u64.to_le_bytes());
+        assert_eq!(decode(&out), Err(FrameError::Trailing(8)));
     }
 
     fn any_message() -> impl Strategy<Value = Message<'static>> {
+        let bytes = || proptest::collection::vec(any::<u8>(), 0..200).prop_map(Cow::Owned);
         prop_oneof![
             (".{0,20}", ".{0,20}", any::<u64>()).prop_map(|(host, system, layout)| {
                 Message::Hello {
@@ -245,47 +494,26 @@ mod tests {
                 any::<u64>(),
                 any::<u64>(),
                 any::<u64>(),
-                proptest::collection::vec(any::<f64>(), 0..64)
+                bytes()
             )
-                .prop_map(|(edge, seq, age_ns, flags, v)| Message::Sample {
+                .prop_map(|(edge, seq, age_ns, flags, bytes)| Message::Sample {
                     edge,
                     seq,
                     age_ns,
                     flags,
-                    values: Cow::Owned(v)
+                    bytes
                 }),
             Just(Message::Heartbeat),
+            (any::<u32>(), any::<u64>(), any::<u64>(), bytes()).prop_map(
+                |(board, version, age_ns, bytes)| Message::Board {
+                    board,
+                    version,
+                    age_ns,
+                    bytes
+                }
+            ),
+            ".{0,60}".prop_map(|json| Message::Parts { json }),
         ]
-    }
-
-    /// Equality that treats NaN payloads bit for bit (NaN != NaN under PartialEq).
-    fn same(a: &Message<'_>, b: &Message<'_>) -> bool {
-        match (a, b) {
-            (
-                Message::Sample {
-                    values: va,
-                    edge: ea,
-                    seq: sa,
-                    age_ns: aa,
-                    flags: fa,
-                },
-                Message::Sample {
-                    values: vb,
-                    edge: eb,
-                    seq: sb,
-                    age_ns: ab,
-                    flags: fb,
-                },
-            ) => {
-                (ea, sa, aa, fa) == (eb, sb, ab, fb)
-                    && va.len() == vb.len()
-                    && va
-                        .iter()
-                        .zip(vb.iter())
-                        .all(|(x, y)| x.to_bits() == y.to_bits())
-            }
-            _ => a == b,
-        }
     }
 
     proptest! {
@@ -300,10 +528,28 @@ mod tests {
             let mut at = 0;
             for m in &msgs {
                 let (got, used) = decode(&stream[at..]).unwrap().unwrap();
-                prop_assert!(same(&got, m), "{got:?} != {m:?}");
+                prop_assert_eq!(&got, m);
                 at += used;
             }
             prop_assert_eq!(at, stream.len());
+        }
+
+        #[test]
+        fn hand_written_paths_are_bincode(m in any_message()) {
+            let mut one = Vec::new();
+            encode(&m, &mut one).unwrap();
+            prop_assert_eq!(&one, &reference(&m));
+            // And bincode's own decoder reads what the fast decoder reads.
+            let (theirs, _): (Message<'static>, usize) =
+                bincode::serde::decode_from_slice(&one[HEADER_LEN..], config()).unwrap();
+            prop_assert_eq!(theirs, m);
+        }
+
+        #[test]
+        fn f64_payloads_round_trip_bit_for_bit(v in proptest::collection::vec(any::<f64>(), 0..64)) {
+            let mut back = vec![0.0; v.len()];
+            prop_assert!(copy_f64(f64_bytes(&v), &mut back));
+            prop_assert!(v.iter().zip(&back).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
 
         #[test]

@@ -1,19 +1,25 @@
-//! The TCP bridge between hosts: parts on several machines exchange edges as if they were local.
+//! The TCP bridge between hosts: parts on several machines exchange edges and blackboards as if
+//! they were local.
 //!
 //! Parts of one host talk over iceoryx2; a part whose consumer is on another host just
 //! publishes, as it does for any consumer in another part. One bridge process per host carries
 //! what crosses hosts:
 //!
-//! - [`plan`] derives from the config which edges cross from which host to which
-//!   ([`BridgePlan`], one [`Direction`](plan::Direction) per host pair). Both bridges of a pair
-//!   derive the same lists, so a sample names its edge by index, and each side names iceoryx2
-//!   services under its *own* prefix.
-//! - [`dial`]: for each peer that consumes our edges, a thread subscribes to them, dials the
-//!   peer's bridge with backoff and forwards the newest sample per edge (latest-value: older
-//!   samples are dropped, nothing queues).
-//! - [`listen`]: the host's listener authenticates diallers; a thread per producing peer
-//!   publishes its samples locally, restamped on this host's clock, and republishes the last
-//!   values flagged stale the moment a link drops.
+//! - [`plan`] derives from the config which edges and blackboards cross from which host to
+//!   which ([`BridgePlan`], one [`Direction`](plan::Direction) per host pair). Both bridges of a
+//!   pair derive the same lists, so a sample names its edge by index, and each side names
+//!   iceoryx2 services under its *own* prefix.
+//! - [`peer`]: one thread per peer host carries both directions of the pair.
+//! - [`dial`]: for each peer that consumes our edges or blackboards, a connector thread dials
+//!   the peer's bridge with backoff; the peer thread's [`Outgoing`](dial::Outgoing) side
+//!   subscribes to them and forwards the newest sample per edge and the newest version per
+//!   blackboard (latest-value: older ones are dropped, nothing queues).
+//! - [`listen`]: the host's listener authenticates diallers and hands each link to its peer
+//!   thread, whose [`Incoming`](listen::Incoming) side publishes the samples locally,
+//!   restamped on this host's clock, writes blackboard versions into this host's copy of each
+//!   blackboard, and republishes the last edge values flagged stale the moment a link drops.
+//! - [`admin`] lists this host's parts for the peers and serves the peers' listings to
+//!   `mca admin ls` under the part name `bridge`.
 //! - [`frame`] is the wire format (magic, version, length, bincode 2 with fixed-width integers),
 //!   [`link`] reads frames off a stream, [`tls`] does mutual TLS with rustls and makes
 //!   certificates.
@@ -23,10 +29,12 @@
 // Tests may unwrap; the library itself never does on input from sockets or files.
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+pub mod admin;
 pub mod dial;
 pub mod frame;
 pub mod link;
 pub mod listen;
+pub mod peer;
 pub mod plan;
 pub mod tls;
 
@@ -94,6 +102,7 @@ pub fn run(
         .map(tls::TlsContext::load)
         .transpose()?;
     let me = plan.host.name.clone();
+    let listings = Arc::new(admin::Listings::default());
     let (ready_tx, ready_rx) = mpsc::channel();
     let mut threads = Vec::new();
     let spawn = |name: String, f: Box<dyn FnOnce() + Send>| {
@@ -106,31 +115,78 @@ pub fn run(
             })
     };
 
+    // One link thread per peer host, carrying both directions of the pair (see `peer`).
+    let mut peers: Vec<String> = plan
+        .incoming
+        .iter()
+        .chain(&plan.outgoing)
+        .map(|(h, _)| h.name.clone())
+        .collect();
+    peers.sort();
+    peers.dedup();
     let mut slots = Vec::new();
     let mut received = Vec::new();
-    for (peer, dir) in &plan.incoming {
-        let (tx, rx) = mpsc::channel();
-        slots.push(listen::PeerSlot {
-            host: peer.clone(),
-            layout: dir.layout(),
-            tx,
+    let mut sent = Vec::new();
+    for name in &peers {
+        let incoming = plan.incoming.iter().find(|(h, _)| &h.name == name);
+        let outgoing = plan.outgoing.iter().find(|(h, _)| &h.name == name);
+        let incoming = incoming.map(|(peer, dir)| {
+            let (tx, rx) = mpsc::channel();
+            slots.push(listen::PeerSlot {
+                host: peer.clone(),
+                layout: dir.layout(),
+                tx,
+            });
+            let stats = Arc::new(LinkStats::default());
+            received.push((peer.name.clone(), stats.clone()));
+            (dir.clone(), stats, rx)
         });
-        let stats = Arc::new(LinkStats::default());
-        received.push((peer.name.clone(), stats.clone()));
-        let inbound = listen::Inbound {
-            system: plan.system.clone(),
+        let outgoing = match outgoing {
+            Some((peer, dir)) => {
+                let stats = Arc::new(LinkStats::default());
+                sent.push((peer.name.clone(), stats.clone()));
+                let (up_tx, up_rx) = mpsc::channel();
+                let (lost_tx, lost_rx) = mpsc::channel();
+                let d = dial::Dialler {
+                    system: plan.system.clone(),
+                    me: me.clone(),
+                    peer: peer.clone(),
+                    layout: dir.layout(),
+                    tls: tls.clone(),
+                    stop: stop.clone(),
+                    stats: stats.clone(),
+                };
+                Some((
+                    dir.clone(),
+                    stats,
+                    peer::Dialled {
+                        up: up_rx,
+                        lost: lost_tx,
+                        connector: Some(peer::Connector {
+                            dialler: d,
+                            up: up_tx,
+                            lost: lost_rx,
+                        }),
+                    },
+                ))
+            }
+            None => None,
+        };
+        let link = peer::PeerLink {
             me: me.clone(),
+            peer: name.clone(),
+            system: plan.system.clone(),
             prefix: prefix.to_string(),
-            peer: peer.clone(),
-            dir: dir.clone(),
             transport: transport.clone(),
             stop: stop.clone(),
-            stats,
+            listings: listings.clone(),
+            outgoing,
+            incoming,
         };
         let ready = ready_tx.clone();
         threads.push(spawn(
-            format!("from-{}", peer.name),
-            Box::new(move || inbound.run(rx, ready)),
+            format!("peer-{name}"),
+            Box::new(move || link.run(ready)),
         )?);
     }
     if !plan.incoming.is_empty() {
@@ -157,30 +213,27 @@ pub fn run(
             Box::new(move || listen::accept_loop(listener, system, me, slots, tls, stop)),
         )?);
     }
-    let mut sent = Vec::new();
-    for (peer, dir) in &plan.outgoing {
-        let stats = Arc::new(LinkStats::default());
-        sent.push((peer.name.clone(), stats.clone()));
-        let d = dial::Dialler {
-            system: plan.system.clone(),
-            me: me.clone(),
-            prefix: prefix.to_string(),
-            peer: peer.clone(),
-            dir: dir.clone(),
-            tls: tls.clone(),
-            transport: transport.clone(),
-            stop: stop.clone(),
-            stats,
-        };
-        let ready = ready_tx.clone();
+    if !plan.outgoing.is_empty() {
+        let (prefix, listings, stop) = (prefix.to_string(), listings.clone(), stop.clone());
         threads.push(spawn(
-            format!("to-{}", peer.name),
-            Box::new(move || d.run(ready)),
+            "admin-list".into(),
+            Box::new(move || admin::list_loop(prefix, listings, stop)),
         )?);
     }
+    let served = admin::Served {
+        system: plan.system.clone(),
+        host: me.clone(),
+        started_ns: mca_runtime::clock::mono_ns(),
+        listings,
+    };
+    let (t, stop2) = (transport.clone(), stop.clone());
+    threads.push(spawn(
+        "admin".into(),
+        Box::new(move || admin::serve_loop(served, t, stop2)),
+    )?);
     drop(ready_tx);
     let mut failed = None;
-    for _ in 0..plan.incoming.len() + plan.outgoing.len() {
+    for _ in 0..peers.len() {
         match ready_rx.recv() {
             Ok(Ok(())) => {}
             Ok(Err(e)) => {

@@ -1,5 +1,6 @@
-//! The receiving half: a listener that authenticates diallers, and one thread per producing peer
-//! that publishes the peer's samples locally under this host's prefix.
+//! The receiving half: a listener that authenticates diallers and hands each link to its peer's
+//! link thread, and the [`Incoming`] side of that thread, which publishes the peer's samples
+//! locally under this host's prefix.
 //!
 //! Stamps: the clocks of two hosts are not comparable, so a sample is restamped on receipt with
 //! this host's CLOCK_MONOTONIC minus the age the sample had on the sender's clock when it left.
@@ -7,25 +8,31 @@
 //! age and goes stale at the consumer as it would locally. When a link drops, the last values of
 //! its edges are republished at once with [`EdgeHeader::STALE`], so consumers mark them stale
 //! without waiting for `stale_after`.
+//!
+//! Blackboards: a version that arrives is published whole through this host's writer of that
+//! blackboard, so readers here see it as from a local writer. Version numbers and stamps are
+//! that writer's own (versions count from 1 on each host, the stamp is the time of receipt):
+//! readers only compare versions of one writer and ask for the age, which then includes the
+//! network. A blackboard has no stale flag; when the link drops its last version stays.
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError};
+use std::sync::mpsc::Sender;
 use std::time::Duration;
 
+use mca_blackboard::{BlackboardSet, Writer};
 use mca_config::Host;
 use mca_runtime::clock::mono_ns;
-use mca_runtime::transport::{EdgeHeader, EdgePublisher, Transport};
+use mca_runtime::transport::{EdgeHeader, EdgeNode, EdgePublisher};
 
-use crate::frame::{FrameError, Message};
+use crate::admin::Listings;
+use crate::frame::{FrameError, Message, copy_f64};
 use crate::link::{Conn, FrameReader, ReadError, send};
 use crate::plan::Direction;
 use crate::tls::{TlsContext, check_peer_identity};
-use crate::{LinkStats, PEER_TIMEOUT, REFRESH_NS};
+use crate::{LinkStats, PEER_TIMEOUT};
 
-/// How often a blocked read wakes to check the stop flag and link silence.
-const READ_TICK: Duration = Duration::from_millis(100);
 /// No frame (not even a heartbeat) for this long: the link is dead.
 const SILENCE_NS: u64 = 1_000_000_000;
 
@@ -206,134 +213,117 @@ impl Handshake<'_> {
     }
 }
 
-/// Receives one peer's samples and publishes them; owns that peer's publishers across links.
-pub struct Inbound {
-    pub system: String,
-    pub me: String,
-    pub prefix: String,
-    pub peer: Host,
-    pub dir: Direction,
-    pub transport: Transport,
-    pub stop: Arc<AtomicBool>,
-    pub stats: Arc<LinkStats>,
+/// The receiving side of one peer's link: publishes its samples and blackboard versions on this
+/// host; owns that peer's publishers and blackboard writers across connections. Runs on the
+/// peer's link thread ([`crate::peer`]) and reads the socket without blocking.
+pub struct Incoming {
+    peer: String,
+    dir: Direction,
+    pubs: Vec<EdgePublisher>,
+    /// The last value of each edge: the aligned buffer a sample is decoded into, kept to
+    /// republish it stale when the link drops.
+    last: Vec<Vec<f64>>,
+    known: Vec<bool>,
+    boards: Vec<Writer>,
+    set: Option<BlackboardSet>,
+    last_rx: u64,
+    stats: Arc<LinkStats>,
+    listings: Arc<Listings>,
 }
 
-impl Inbound {
-    pub fn run(self, links: Receiver<Accepted>, ready: Sender<Result<(), String>>) {
-        let made = (|| {
-            let node = self
-                .transport
-                .node(&format!("bridge-{}-from-{}", self.me, self.peer.name))?;
-            let pubs = self
-                .dir
-                .edges
+/// Frames handled per step at most, so the sending side gets its turn on a busy link.
+const FRAMES_PER_STEP: usize = 64;
+
+impl Incoming {
+    /// Creates the publishers and blackboard writers of the direction, under `prefix`, on the
+    /// calling thread's `node`.
+    pub fn new(
+        node: &EdgeNode,
+        dir: &Direction,
+        prefix: &str,
+        system: &str,
+        stats: Arc<LinkStats>,
+        listings: Arc<Listings>,
+    ) -> Result<Incoming, String> {
+        let pubs = dir
+            .edges
+            .iter()
+            .map(|e| node.publisher(&e.service(prefix, system), e.width))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())?;
+        let (set, boards) = if dir.boards.is_empty() {
+            (None, Vec::new())
+        } else {
+            let set = BlackboardSet::new(prefix).map_err(|e| e.to_string())?;
+            let boards = dir
+                .boards
                 .iter()
-                .map(|e| node.publisher(&e.service(&self.prefix, &self.system), e.width))
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok::<_, mca_runtime::TransportError>((node, pubs))
-        })();
-        let (_node, mut pubs) = match made {
-            Ok(x) => {
-                let _ = ready.send(Ok(()));
-                x
-            }
-            Err(e) => {
-                let _ = ready.send(Err(e.to_string()));
-                return;
-            }
+                .map(|b| set.writer(&b.name, b.size))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| e.to_string())?;
+            (Some(set), boards)
         };
-        let mut last: Vec<Option<Vec<f64>>> = vec![None; pubs.len()];
-        let mut link: Option<Accepted> = None;
-        let mut last_rx = 0;
-        let mut last_refresh = 0;
-        while !self.stop.load(Ordering::Relaxed) {
-            let now = mono_ns();
-            if now - last_refresh > REFRESH_NS {
-                last_refresh = now;
-                pubs.iter().for_each(EdgePublisher::refresh);
-            }
-            let Some(l) = link.as_mut() else {
-                match links.recv_timeout(READ_TICK) {
-                    Ok(a) => {
-                        link = Some(a);
-                        last_rx = mono_ns();
-                    }
-                    Err(RecvTimeoutError::Timeout) => {}
-                    Err(RecvTimeoutError::Disconnected) => return,
-                }
-                continue;
-            };
-            // The peer may have reconnected before this side noticed the old link die.
-            match links.try_recv() {
-                Ok(newer) => {
-                    tracing::info!(peer = %self.peer.name, "link from {} replaced by a new connection from {}", self.peer.name, newer.from);
-                    *l = newer;
-                    last_rx = mono_ns();
-                    continue;
-                }
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => {}
-            }
-            let down = match l.reader.next(&mut *l.conn) {
-                Ok(Message::Sample {
-                    edge,
-                    seq: _,
-                    age_ns,
-                    flags,
-                    values,
-                }) => {
-                    last_rx = mono_ns();
-                    match (
-                        pubs.get_mut(edge as usize),
-                        self.dir.edges.get(edge as usize),
-                    ) {
-                        (Some(p), Some(e)) if values.len() == e.width => {
-                            let stamp = last_rx.saturating_sub(age_ns).max(1);
-                            if let Err(err) = p.send_flagged(&values, stamp, flags) {
-                                tracing::warn!("{err}");
-                            }
-                            self.stats.samples.fetch_add(1, Ordering::Relaxed);
-                            last[edge as usize] = Some(values.into_owned());
-                            None
-                        }
-                        (Some(_), Some(e)) => Some(format!(
-                            "sample of edge {}.{} has {} elements, expected {}",
-                            e.module,
-                            e.kind,
-                            values.len(),
-                            e.width
-                        )),
-                        _ => Some(format!(
-                            "sample for edge index {edge}, but only {} edge(s) cross",
-                            pubs.len()
-                        )),
-                    }
-                }
-                Ok(Message::Heartbeat) => {
-                    last_rx = mono_ns();
-                    None
-                }
-                Ok(m) => Some(format!("unexpected {} frame", m.kind())),
-                Err(ReadError::Timeout) if mono_ns() - last_rx > SILENCE_NS => {
-                    Some(format!("silent for {} ms", SILENCE_NS / 1_000_000))
-                }
-                Err(ReadError::Timeout) => None,
-                Err(e) => Some(e.to_string()),
-            };
-            if let Some(why) = down {
-                link = None;
-                let n = self.mark_stale(&mut pubs, &last);
-                tracing::warn!(peer = %self.peer.name, "link from {} down: {why}; {n} edge(s) marked stale", self.peer.name);
-            }
-        }
-        self.mark_stale(&mut pubs, &last);
+        Ok(Incoming {
+            peer: dir.from.clone(),
+            last: dir.edges.iter().map(|e| vec![0.0; e.width]).collect(),
+            known: vec![false; pubs.len()],
+            dir: dir.clone(),
+            pubs,
+            boards,
+            set,
+            last_rx: 0,
+            stats,
+            listings,
+        })
     }
 
-    /// Republishes every known value with the stale flag; returns how many edges it marked.
-    fn mark_stale(&self, pubs: &mut [EdgePublisher], last: &[Option<Vec<f64>>]) -> usize {
+    /// A new connection from the peer: its socket is switched to non-blocking reads.
+    pub fn accepted(&mut self, link: &Accepted) {
+        if let Err(e) = link.conn.socket().set_nonblocking(true) {
+            tracing::warn!(peer = %self.peer, "cannot make the link socket non-blocking: {e}");
+        }
+        self.last_rx = mono_ns();
+    }
+
+    /// Handles the frames that arrived; returns whether any did, or why the link is down.
+    pub fn step(&mut self, link: &mut Accepted) -> Result<bool, String> {
+        let mut got = false;
+        for _ in 0..FRAMES_PER_STEP {
+            match link.reader.next(&mut *link.conn) {
+                Ok(msg) => {
+                    let now = mono_ns();
+                    self.last_rx = now;
+                    got = true;
+                    handle(
+                        msg,
+                        now,
+                        &self.dir,
+                        &mut self.pubs,
+                        &mut self.last,
+                        &mut self.known,
+                        &mut self.boards,
+                        &self.listings,
+                        &self.stats,
+                    )?;
+                }
+                Err(ReadError::Timeout) if mono_ns() - self.last_rx > SILENCE_NS => {
+                    return Err(format!("silent for {} ms", SILENCE_NS / 1_000_000));
+                }
+                Err(ReadError::Timeout) => break,
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        Ok(got)
+    }
+
+    /// The link dropped: the last value of every edge is republished stale, the peer's parts
+    /// are listed as unreachable. Returns how many edges were marked.
+    pub fn down(&mut self) -> usize {
+        self.listings.peer_down(&self.peer);
         let now = mono_ns();
         let mut n = 0;
-        for (p, v) in pubs.iter_mut().zip(last) {
-            if let Some(v) = v {
+        for ((p, v), known) in self.pubs.iter_mut().zip(&self.last).zip(&self.known) {
+            if *known {
                 if let Err(e) = p.send_flagged(v, now, EdgeHeader::STALE) {
                     tracing::warn!("{e}");
                 }
@@ -341,5 +331,99 @@ impl Inbound {
             }
         }
         n
+    }
+
+    /// Connects publishers and writers to subscribers that appeared since the last call.
+    pub fn refresh(&self) {
+        self.pubs.iter().for_each(EdgePublisher::refresh);
+        if let Some(s) = &self.set {
+            s.refresh();
+        }
+    }
+}
+
+/// Publishes one frame's content; returns why the link must close, if it must.
+#[allow(clippy::too_many_arguments)]
+fn handle(
+    msg: Message<'_>,
+    now: u64,
+    dir: &Direction,
+    pubs: &mut [EdgePublisher],
+    last: &mut [Vec<f64>],
+    known: &mut [bool],
+    boards: &mut [Writer],
+    listings: &Listings,
+    stats: &LinkStats,
+) -> Result<(), String> {
+    match msg {
+        Message::Sample {
+            edge,
+            seq: _,
+            age_ns,
+            flags,
+            bytes,
+        } => {
+            let i = edge as usize;
+            let (Some(p), Some(last), Some(e)) =
+                (pubs.get_mut(i), last.get_mut(i), dir.edges.get(i))
+            else {
+                return Err(format!(
+                    "sample for edge index {edge}, but only {} edge(s) cross",
+                    pubs.len()
+                ));
+            };
+            if !copy_f64(&bytes, last) {
+                return Err(format!(
+                    "sample of edge {}.{} has {} bytes, expected {} elements",
+                    e.module,
+                    e.kind,
+                    bytes.len(),
+                    e.width
+                ));
+            }
+            known[i] = true;
+            let stamp = now.saturating_sub(age_ns).max(1);
+            if let Err(err) = p.send_flagged(last, stamp, flags) {
+                tracing::warn!("{err}");
+            }
+            stats.samples.fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        }
+        Message::Board {
+            board,
+            version: _,
+            age_ns: _,
+            bytes,
+        } => {
+            let (Some(w), Some(b)) = (
+                boards.get_mut(board as usize),
+                dir.boards.get(board as usize),
+            ) else {
+                return Err(format!(
+                    "version for blackboard index {board}, but only {} blackboard(s) cross",
+                    boards.len()
+                ));
+            };
+            if bytes.len() != b.size {
+                return Err(format!(
+                    "version of blackboard '{}' has {} bytes, expected {}",
+                    b.name,
+                    bytes.len(),
+                    b.size
+                ));
+            }
+            // Version numbers and stamps are this host's writer's own (see the module doc).
+            if let Err(err) = w.publish(&mut |area| area.copy_from_slice(&bytes)) {
+                tracing::warn!("{err}");
+            }
+            stats.samples.fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        }
+        Message::Parts { json } => {
+            listings.set_remote(&dir.from, &json);
+            Ok(())
+        }
+        Message::Heartbeat => Ok(()),
+        m => Err(format!("unexpected {} frame", m.kind())),
     }
 }

@@ -1,6 +1,8 @@
 //! Which edges cross which way: both bridges of a pair derive the same lists from the same config,
 //! so a sample on the wire names its edge by index, never by string, and each side builds the
 //! iceoryx2 service name under its own prefix (the two hosts' prefixes may differ).
+//!
+//! A blackboard crosses from its writer's host to every other host one of its readers is on.
 
 use std::collections::BTreeSet;
 
@@ -25,12 +27,21 @@ impl CrossEdge {
     }
 }
 
-/// The edges one host sends to one peer, in the order both derive.
+/// One blackboard carried from its writer's host to a host of some of its readers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CrossBoard {
+    pub name: String,
+    /// Bytes, as the writer declared.
+    pub size: usize,
+}
+
+/// The edges and blackboards one host sends to one peer, in the order both derive.
 #[derive(Debug, Clone)]
 pub struct Direction {
     pub from: String,
     pub to: String,
     pub edges: Vec<CrossEdge>,
+    pub boards: Vec<CrossBoard>,
 }
 
 impl Direction {
@@ -49,6 +60,9 @@ impl Direction {
         eat(self.to.as_bytes());
         for e in &self.edges {
             eat(format!("|{}.{}:{}", e.module, e.kind, e.width).as_bytes());
+        }
+        for b in &self.boards {
+            eat(format!("|bb {}:{}", b.name, b.size).as_bytes());
         }
         h
     }
@@ -71,6 +85,38 @@ pub enum PlanError {
     /// The host is not in the config.
     #[error("no host '{name}' in this system (hosts: {known})")]
     UnknownHost { name: String, known: String },
+    /// A blackboard that crosses hosts does not fit in one frame.
+    #[error(
+        "blackboard '{name}' of {size} bytes is read on another host than its writer's, but the bridge carries at most {max} bytes per version"
+    )]
+    BoardTooLarge {
+        name: String,
+        size: usize,
+        max: usize,
+    },
+}
+
+/// Largest blackboard the bridge carries: one version per frame.
+pub const MAX_BOARD: usize =
+    crate::frame::MAX_PAYLOAD - (crate::frame::BOARD_HEAD - crate::frame::HEADER_LEN);
+
+/// Every (writer host, reader host, blackboard, size) that crosses hosts, sorted, no repeats.
+fn board_crossings(sys: &System) -> BTreeSet<(String, String, String, usize)> {
+    let host_of = |m: usize| sys.parts[sys.modules[m].part].host.as_ref();
+    let mut set = BTreeSet::new();
+    for b in &sys.blackboards {
+        let Some(hw) = host_of(b.writer.0) else {
+            continue;
+        };
+        for (r, _) in &b.readers {
+            if let Some(hr) = host_of(*r)
+                && hr != hw
+            {
+                set.insert((hw.clone(), hr.clone(), b.name.clone(), b.size));
+            }
+        }
+    }
+    set
 }
 
 /// Every (producer host, consumer host, edge) that crosses hosts, sorted and without repeats.
@@ -122,16 +168,22 @@ fn direction(sys: &System, from: &str, to: &str) -> Direction {
             width,
         })
         .collect();
+    let boards = board_crossings(sys)
+        .into_iter()
+        .filter(|(f, t, ..)| f == from && t == to)
+        .map(|(_, _, name, size)| CrossBoard { name, size })
+        .collect();
     Direction {
         from: from.to_string(),
         to: to.to_string(),
         edges,
+        boards,
     }
 }
 
-/// Whether any edge crosses hosts (the launcher starts a bridge only then).
+/// Whether any edge or blackboard crosses hosts (the launcher starts a bridge only then).
 pub fn has_crossings(sys: &System) -> bool {
-    !crossings(sys).is_empty()
+    !crossings(sys).is_empty() || !board_crossings(sys).is_empty()
 }
 
 /// The plan of `host`'s bridge.
@@ -149,15 +201,25 @@ pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
                 .collect::<Vec<_>>()
                 .join(", "),
         })?;
+    if let Some((.., name, size)) = board_crossings(sys)
+        .into_iter()
+        .find(|(.., size)| *size > MAX_BOARD)
+    {
+        return Err(PlanError::BoardTooLarge {
+            name,
+            size,
+            max: MAX_BOARD,
+        });
+    }
     let mut outgoing = Vec::new();
     let mut incoming = Vec::new();
     for peer in sys.hosts.iter().filter(|h| h.name != host) {
         let out = direction(sys, host, &peer.name);
-        if !out.edges.is_empty() {
+        if !out.edges.is_empty() || !out.boards.is_empty() {
             outgoing.push((peer.clone(), out));
         }
         let inc = direction(sys, &peer.name, host);
-        if !inc.edges.is_empty() {
+        if !inc.edges.is_empty() || !inc.boards.is_empty() {
             incoming.push((peer.clone(), inc));
         }
     }

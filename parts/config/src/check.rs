@@ -797,7 +797,11 @@ fn check_edge(
         tpos = Vec::with_capacity(fpos.len());
         for f in &fpos {
             let Some(r) = f.first() else { continue };
-            let Some(name) = sys.modules[r.module].interface.edge(r.kind).names().nth(r.element)
+            let Some(name) = sys.modules[r.module]
+                .interface
+                .edge(r.kind)
+                .names()
+                .nth(r.element)
             else {
                 continue;
             };

@@ -255,7 +255,8 @@ fn by_name_matches_elements_of_the_same_name() {
     let extra = "[modules.sup]\ntype = \"demo.supervisor\"\npart = \"b\"\n[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"sup.sensor_in\"\nby_name = true\n";
     let msg = errors(extra).to_string();
     assert!(msg.contains("sup.sensor_in.velocity"), "{msg}");
-    let extra = "[[edges]]\nfrom = \"plant.sensor_out.position\"\nto = \"pid.sensor_in\"\nby_name = true\n";
+    let extra =
+        "[[edges]]\nfrom = \"plant.sensor_out.position\"\nto = \"pid.sensor_in\"\nby_name = true\n";
     let msg = errors(extra).to_string();
     assert!(msg.contains("by_name needs whole edges"), "{msg}");
 }

@@ -8,10 +8,15 @@
 //! deadlines on CLOCK_MONOTONIC ([`clock`]); overruns and lateness are counted in
 //! [`ThreadStats`]. Module errors and panics go to the module's supervisor policy.
 //!
+//! Edges between parts are zero-copy where the wiring allows (`bufs`): a module reads an input
+//! fed whole by one remote producer in the received sample, and writes an output that only
+//! other parts read into a loaned sample ([`transport::Loan`]) that is sent as it is.
+//!
 //! Only [`transport`] names iceoryx2 types.
 
 pub mod admin;
 pub mod admin_transport;
+mod bufs;
 pub mod clock;
 pub mod rawbench;
 pub mod stats;

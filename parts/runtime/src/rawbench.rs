@@ -122,11 +122,13 @@ pub fn raw_ping(
             ));
         }
         seq += 1;
-        let t0 = Instant::now();
         let s = publisher
             .loan_slice_uninit(width)
             .map_err(|e| err("loan", e))?;
         let s = s.write_from_fn(|i| if i == 0 { seq as f64 } else { i as f64 });
+        // The clock starts once the payload is written, as `bench.ping` starts it once its
+        // module has written the output: both time the path from a written edge to the answer.
+        let t0 = Instant::now();
         s.send().map_err(|e| err("send", e))?;
         // Wait for this sequence number; resend after a while (the echo may not be connected yet).
         loop {

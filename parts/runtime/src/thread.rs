@@ -51,22 +51,7 @@ pub struct ThreadShared {
 /// How often a thread copies its edge values for the admin tool (50 Hz: `watch` draws at most that).
 pub const SNAPSHOT_NS: u64 = 20_000_000;
 
-const CI: usize = 0;
-const CO: usize = 1;
-const SI: usize = 2;
-const SO: usize = 3;
-
-/// Per-module edge memory of a running thread.
-struct Bufs {
-    edge: [Vec<f64>; 4],
-    stale: [Vec<bool>; 4],
-    /// Monotonic ns of the last successful write of each output (0: never).
-    stamp: [u64; 4],
-    /// The module wrote the output this cycle (MCA2's changed flag).
-    written: [bool; 4],
-    /// When each output was last sent to another thread or part.
-    sent: [u64; 4],
-}
+use crate::bufs::{Bufs, CI, CO, SI, SO, input_of};
 
 /// Subscriber polls of an input-triggered thread between two looks at the clock.
 const SPIN_BATCH: usize = 64;
@@ -126,17 +111,7 @@ impl ThreadRunner {
             .iter()
             .map(|n| node.subscriber(n))
             .collect::<Result<Vec<_>, _>>()?;
-        let bufs = plan
-            .modules
-            .iter()
-            .map(|m| Bufs {
-                edge: m.widths.map(|w| vec![0.0; w]),
-                stale: m.widths.map(|w| vec![true; w]),
-                stamp: [0; 4],
-                written: [false; 4],
-                sent: [0; 4],
-            })
-            .collect();
+        let bufs = Bufs::for_plan(&plan);
         let slot_cache = vec![SlotData::default(); plan.slot_inputs.len()];
         let mut plan = plan;
         let boards = attach_blackboards(&mut plan, transport.prefix())?;
@@ -339,7 +314,13 @@ impl ThreadRunner {
                     s.name.clone_from(&m.name);
                 }
                 for k in 0..4 {
-                    s.values[k].clone_from(&b.edge[k]);
+                    let v = if k == CI || k == SI {
+                        b.input(k, &self.subs)
+                    } else {
+                        b.output(k)
+                    };
+                    s.values[k].clear();
+                    s.values[k].extend_from_slice(v);
                     s.stale[k].clone_from(&b.stale[k]);
                 }
                 if params || s.params.specs().is_empty() {
@@ -452,7 +433,14 @@ impl ThreadRunner {
             self.gather(li, EdgeKind::ControlIn, now, false);
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
-            let [ci, _co, si, so] = &mut b.edge;
+            b.prepare_loans(&mut self.pubs);
+            let [ci_own, _, si_own, so_own] = &mut b.edge;
+            let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
+            let si = input_of(b.direct_in[SI], si_own, &self.subs);
+            let so = match &mut b.loans[SO] {
+                Some(l) => l.values_mut(),
+                None => so_own,
+            };
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
@@ -476,7 +464,19 @@ impl ThreadRunner {
             self.gather(li, EdgeKind::ControlIn, now, true);
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
-            let [ci, co, si, so] = &mut b.edge;
+            b.prepare_loans(&mut self.pubs);
+            let [ci_own, co_own, si_own, so_own] = &mut b.edge;
+            let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
+            let si = input_of(b.direct_in[SI], si_own, &self.subs);
+            let [_, co_loan, _, so_loan] = &mut b.loans;
+            let so = match so_loan {
+                Some(l) => l.values(),
+                None => so_own,
+            };
+            let co = match co_loan {
+                Some(l) => l.values_mut(),
+                None => co_own,
+            };
             let mut io = ControlIo {
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
@@ -551,6 +551,7 @@ impl ThreadRunner {
             return;
         }
         let k = kind.index();
+        let direct = self.bufs[li].direct_in[k].is_some();
         let mut dst = std::mem::take(&mut self.bufs[li].edge[k]);
         let mut stale = std::mem::take(&mut self.bufs[li].stale[k]);
         for r in &self.run_sets[li][set] {
@@ -577,7 +578,11 @@ impl ThreadRunner {
             let from = src.and_then(|s| s.get(r.src..r.src + r.len));
             let fresh =
                 from.is_some() && stamp != 0 && now.saturating_sub(stamp) <= r.stale_after_ns;
-            if let (Some(from), Some(to)) = (from, dst.get_mut(r.dst..r.dst + r.len)) {
+            // A zero-copy input is read in the sample itself when the sample is exactly the
+            // edge (`input_of` decides alike); only its stale flags live here. A wider sample
+            // (the run takes the first elements of a wider output) is copied as usual.
+            let in_place = direct && src.map(<[f64]>::len) == Some(dst.len());
+            if !in_place && let (Some(from), Some(to)) = (from, dst.get_mut(r.dst..r.dst + r.len)) {
                 to.copy_from_slice(from);
             }
             if let Some(st) = stale.get_mut(r.dst..r.dst + r.len) {
@@ -653,7 +658,13 @@ fn publish_module(
             && let Some(p) = pubs.get_mut(pi)
         {
             b.sent[k] = due_ns;
-            if let Err(e) = p.send(&b.edge[k], b.stamp[k]) {
+            let r = match b.loans[k].take() {
+                Some(l) => p
+                    .send_loan(l, b.stamp[k], 0, &mut b.edge[k])
+                    .map(|next| b.loans[k] = next),
+                None => p.send(&b.edge[k], b.stamp[k]),
+            };
+            if let Err(e) = r {
                 tracing::warn!("{e}");
             }
         }
@@ -665,6 +676,10 @@ fn publish_module(
         {
             b.sent[k] = due_ns;
             d.values.clone_from(&b.edge[k]);
+            debug_assert!(
+                b.loans[k].is_none(),
+                "an output read in this part is never loaned"
+            );
             d.stamp_ns = b.stamp[k];
         }
     }

@@ -13,6 +13,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
 
 /// Sequence number and producer timestamp of every sample.
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
@@ -223,11 +224,31 @@ impl EdgeNode {
     }
 }
 
-/// Sends one output edge.
+/// Sends one output edge, either by copying values into a fresh sample ([`EdgePublisher::send`])
+/// or zero-copy: the module writes straight into a sample loaned ahead of the cycle
+/// ([`EdgePublisher::loan`], [`EdgePublisher::send_loan`]).
 pub struct EdgePublisher {
     publisher: Publisher<ipc::Service, [f64], EdgeHeader>,
     name: String,
     seq: u64,
+}
+
+/// A loaned sample of an output edge, holding the edge's current values: edge values persist
+/// across cycles, so a module that writes one element must find the others in place.
+pub struct Loan {
+    sample: SampleMut<ipc::Service, [f64], EdgeHeader>,
+}
+
+impl Loan {
+    #[inline]
+    pub fn values(&self) -> &[f64] {
+        self.sample.payload()
+    }
+
+    #[inline]
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        self.sample.payload_mut()
+    }
 }
 
 impl EdgePublisher {
@@ -264,6 +285,71 @@ impl EdgePublisher {
         Ok(())
     }
 
+    /// Loans a sample filled with `current`, for a module to write in place. Runs before the
+    /// cycle, off the path from input to output. `None` when no chunk is free: the caller then
+    /// writes its own buffer and uses [`EdgePublisher::send`].
+    pub fn loan(&mut self, current: &[f64]) -> Option<Loan> {
+        let s = self.publisher.loan_slice_uninit(current.len()).ok()?;
+        Some(Loan {
+            sample: s.write_from_slice(current),
+        })
+    }
+
+    /// Sends a loaned sample, then loans the next one and fills it with the values just sent,
+    /// so nothing is copied between the module's write and the consumer's read. When no next
+    /// sample can be loaned, the values go to `keep` instead and `None` comes back: the caller's
+    /// buffer holds the edge's values again.
+    #[inline]
+    pub fn send_loan(
+        &mut self,
+        loan: Loan,
+        stamp_ns: u64,
+        flags: u64,
+        keep: &mut [f64],
+    ) -> Result<Option<Loan>, TransportError> {
+        let mut sample = loan.sample;
+        self.seq += 1;
+        *sample.user_header_mut() = EdgeHeader {
+            seq: self.seq,
+            stamp_ns,
+            flags,
+        };
+        let sent_ptr = sample.payload().as_ptr();
+        let len = sample.payload().len();
+        let sent = sample.send().map_err(|e| TransportError::Send {
+            service: self.name.clone(),
+            detail: format!("{e:?}"),
+        });
+        // SAFETY: the chunk just handed over lies in this publisher's data segment, which stays
+        // mapped while the publisher lives. Subscribers map it read-only, and only this
+        // publisher writes chunks, and only chunks it has loaned; it loans nothing until the
+        // copy below is done (a loan does not touch payload memory, and a loan of the very
+        // same chunk is recognised and not copied onto itself). So these are the values just
+        // sent, and nobody writes them while they are read.
+        let old = unsafe { std::slice::from_raw_parts(sent_ptr, len) };
+        let next = match self.publisher.loan_slice_uninit(len) {
+            // SAFETY: the same chunk, its payload still the `len` initialised f64 just sent.
+            Ok(s) if s.payload().as_ptr().cast::<f64>() == sent_ptr => unsafe {
+                Some(s.assume_init())
+            },
+            Ok(s) => Some(s.write_from_slice(old)),
+            Err(_) => {
+                let n = keep.len().min(len);
+                keep[..n].copy_from_slice(&old[..n]);
+                None
+            }
+        };
+        if let Err(e) = sent {
+            // Not sent: the values stay the edge's, in the caller's buffer.
+            if let Some(n) = &next {
+                let n_len = keep.len().min(len);
+                keep[..n_len].copy_from_slice(&n.payload()[..n_len]);
+            }
+            return Err(e);
+        }
+        Ok(next.map(|sample| Loan { sample }))
+    }
+
     /// Connects to subscribers that appeared since the last call.
     pub fn refresh(&self) {
         let _ = self.publisher.update_connections();
@@ -287,27 +373,28 @@ pub struct EdgeSubscriber {
 }
 
 impl EdgeSubscriber {
-    /// Takes every sample that arrived and keeps the newest. Returns true when one arrived.
+    /// Takes the sample that arrived, if any, and keeps it as the newest. Returns true when one
+    /// arrived.
+    ///
+    /// One `receive` per call: with a one-sample buffer and safe overflow the queue holds only
+    /// the newest sample, so a second call would only find it empty, and it cost ~100 ns between
+    /// a sample's arrival and the cycle that reacts to it.
     #[inline]
     pub fn poll(&mut self) -> Result<bool, TransportError> {
-        let mut got = false;
-        loop {
-            match self.subscriber.receive() {
-                Ok(Some(s)) => {
-                    if self.previous.is_some() {
-                        self.previous = None;
-                    }
-                    self.previous = self.latest.replace(s);
-                    got = true;
-                }
-                Ok(None) => return Ok(got),
-                Err(e) => {
-                    return Err(TransportError::Receive {
-                        service: self.name.clone(),
-                        detail: format!("{e:?}"),
-                    });
-                }
+        // The replaced sample of a caller that did not release would exceed the borrow limit.
+        if self.previous.is_some() {
+            self.previous = None;
+        }
+        match self.subscriber.receive() {
+            Ok(Some(s)) => {
+                self.previous = self.latest.replace(s);
+                Ok(true)
             }
+            Ok(None) => Ok(false),
+            Err(e) => Err(TransportError::Receive {
+                service: self.name.clone(),
+                detail: format!("{e:?}"),
+            }),
         }
     }
 

@@ -6,17 +6,20 @@
 //! command's task ended; for the first command, after the start). `NAME` is a task of the task
 //! database, `stop`, `yes` or `no`. Example: `@1 startrarm; +0.5 move_tcp 0.3 0 0; +0.5 stop`.
 //!
-//! control_out: one MMI channel ([`super::wire`]): `kind task p1 p2 p3 answer seq`; wire it to
-//! one channel of `planner.task_planner` and name that channel in parameter `channel`.
+//! control_out: one MMI channel ([`super::wire`]): `kind task p1 p2 p3 answer seq` for the
+//! `dlg` and `mmi` channels; for `tac` the tactile channel's ring `tac0_seq tac0_kind ..
+//! tac3_answer` ([`super::wire::tac_ring_spec`]), so wire `script.control_out` to
+//! `planner.control_in` with `by_name = true`. Name the channel in parameter `channel`.
 //! sensor_in: `planner.task_planner`'s sensor_out, from which the script learns when the task
 //! of its last command ended.
 
 use mca_core::{ControlIo, Cycle, EdgeSpec, Interface, Module, ModuleError, SenseIo};
 
 use super::task_planner::{CHANNELS, STATUS};
-use super::wire::{MMI_FIELDS, MmiEvent, encode_mmi};
+use super::wire::{MMI_FIELDS, MMI_RING_FIELDS, MmiEvent, TAC_SLOTS, encode_mmi, tac_ring_spec};
 use crate::planner::{Answer, MmiAction};
 use crate::taskdb::TaskDb;
+use mca_robot::ring::RingWriter;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum When {
@@ -94,6 +97,8 @@ pub struct ScriptModule {
     last_ended_at: Option<f64>,
     finished_logged: bool,
     done: usize,
+    /// The tactile channel's ring writer (channel `tac`).
+    ring: Option<RingWriter>,
 }
 
 impl ScriptModule {
@@ -107,6 +112,8 @@ impl ScriptModule {
             last_ended_at: None,
             finished_logged: false,
             done: 0,
+            ring: (CHANNELS.get(channel) == Some(&"tac"))
+                .then(|| RingWriter::new(TAC_SLOTS, MMI_RING_FIELDS.len())),
         }
     }
 }
@@ -124,8 +131,13 @@ const OUTCOMES: [&str; 8] = [
 
 impl Module for ScriptModule {
     fn interface(&self) -> Interface {
+        let out = if self.ring.is_some() {
+            tac_ring_spec()
+        } else {
+            EdgeSpec::new(MMI_FIELDS)
+        };
         Interface::new()
-            .control_out(EdgeSpec::new(MMI_FIELDS))
+            .control_out(out)
             .sensor_in(EdgeSpec::new(STATUS))
     }
 
@@ -183,8 +195,15 @@ impl Module for ScriptModule {
         }
         self.seq += 1;
         let fields = encode_mmi(&e.event);
-        io.control_out.copy_from(&fields);
-        io.control_out.set(MMI_FIELDS.len() - 1, self.seq as f64);
+        match self.ring.as_mut() {
+            Some(ring) => {
+                ring.push(io.control_out.values_mut(), &fields);
+            }
+            None => {
+                io.control_out.copy_from(&fields);
+                io.control_out.set(MMI_FIELDS.len() - 1, self.seq as f64);
+            }
+        }
         let p = match e.event {
             MmiEvent::Action(MmiAction::Task { params, .. }) => {
                 format!(" [{} {} {}]", params[0], params[1], params[2])

@@ -2,7 +2,7 @@
 //!
 //! | edge | layout |
 //! | ---- | ------ |
-//! | control_in | three MMI channels in priority order, 7 elements each ([`super::wire`]): `dlg_kind dlg_task dlg_p1 dlg_p2 dlg_p3 dlg_answer dlg_seq` (dialog manager), `tac_*` (tactile language), `mmi_*` (any other MMI); then `pe_action pe_flag pe_seq` from `proactive.execution` |
+//! | control_in | three MMI channels in priority order ([`super::wire`]): `dlg_kind dlg_task dlg_p1 dlg_p2 dlg_p3 dlg_answer dlg_seq` (dialog manager), the tactile language's ring `tac0_seq tac0_kind tac0_task tac0_p1 tac0_p2 tac0_p3 tac0_answer` .. `tac3_*`, `mmi_*` (any other MMI, like `dlg_*`); then `pe_action pe_flag pe_seq` from `proactive.execution` |
 //! | control_out | task request ring `r0_*`..`r7_*` to `planner.supervisor` |
 //! | sensor_in | `planner.supervisor`'s sensor_out (report ring first) |
 //! | sensor_out | [`STATUS`]: state, current task, counters, the open question, the telepresence call, and per MMI channel the last command seen, the last one ended and how it ended |
@@ -25,8 +25,8 @@ use mca_robot::ring::{RingReader, RingWriter, ring_spec};
 
 use super::supervisor::{report_ring_width, report_spec};
 use super::wire::{
-    MMI_FIELDS, MmiEvent, REP_FIELDS, REP_SLOTS, REQ_FIELDS, REQ_SLOTS, SupervisorOp, decode_mmi,
-    decode_report, encode_op,
+    MMI_FIELDS, MMI_RING_FIELDS, MmiEvent, REP_FIELDS, REP_SLOTS, REQ_FIELDS, REQ_SLOTS,
+    SupervisorOp, TAC_SLOTS, decode_mmi, decode_report, encode_op, tac_ring_spec,
 };
 use crate::planner::{
     MmiSource, Output, PeSuggestion, PlannerConfig, Question, State, TaskPlanner,
@@ -108,7 +108,18 @@ pub struct PlannerModule {
     pe_seq: u64,
     question: [f64; 5],
     tele: [f64; 3],
+    tac: RingReader,
+    /// Tactile commands read from the ring and not yet handed to the planner: it takes one
+    /// command per MMI and cycle, so a burst is spread over the following cycles.
+    tac_pending: std::collections::VecDeque<(u64, [f64; 6])>,
 }
+
+/// Element offsets of the control_in layout.
+const DLG_BASE: usize = 0;
+const TAC_BASE: usize = MMI_FIELDS.len();
+const TAC_WIDTH: usize = TAC_SLOTS * (MMI_RING_FIELDS.len() + 1);
+const MMI_BASE: usize = TAC_BASE + TAC_WIDTH;
+const PE_BASE: usize = MMI_BASE + MMI_FIELDS.len();
 
 impl PlannerModule {
     pub fn new(
@@ -131,6 +142,8 @@ impl PlannerModule {
             pe_seq: 0,
             question: [0.0; 5],
             tele: [0.0; 3],
+            tac: RingReader::new(TAC_SLOTS, MMI_RING_FIELDS.len()),
+            tac_pending: std::collections::VecDeque::new(),
         })
     }
 
@@ -262,8 +275,12 @@ impl Module for PlannerModule {
     fn interface(&self) -> Interface {
         let mut cin = EdgeSpec::default();
         for ch in CHANNELS {
-            cin.elements
-                .extend(EdgeSpec::new(MMI_FIELDS.iter().map(|f| format!("{ch}_{f}"))).elements);
+            if ch == "tac" {
+                cin.elements.extend(tac_ring_spec().elements);
+            } else {
+                cin.elements
+                    .extend(EdgeSpec::new(MMI_FIELDS.iter().map(|f| format!("{ch}_{f}"))).elements);
+            }
         }
         cin.elements
             .extend(EdgeSpec::new(["pe_action", "pe_flag", "pe_seq"]).elements);
@@ -296,24 +313,52 @@ impl Module for PlannerModule {
         let now = cx.t();
         let cin = &io.control_in;
         let stride = MMI_FIELDS.len();
+        if !cin.is_stale(TAC_BASE) && cin.width() >= MMI_BASE {
+            let mut new: Vec<[f64; 6]> = Vec::new();
+            self.tac.read(&cin.values()[TAC_BASE..MMI_BASE], |f| {
+                let mut v = [0.0; 6];
+                v.copy_from_slice(&f[..6]);
+                new.push(v);
+            });
+            // Events are numbered consecutively up to the last one read.
+            let first = self.tac.last() + 1 - new.len() as u64;
+            for (i, v) in new.into_iter().enumerate() {
+                self.tac_pending.push_back((first + i as u64, v));
+            }
+            if self.tac.lost > 0 {
+                tracing::warn!(
+                    "{} tactile commands overwritten before the planner read them",
+                    self.tac.lost
+                );
+                self.tac.lost = 0;
+            }
+        }
         // The command this cycle's planner tick will act on: the highest-priority channel's.
         let mut used: Option<Origin> = None;
         for k in 0..CHANNELS.len() {
-            let base = k * stride;
-            let seq = cin.get(base + stride - 1);
-            if cin.is_stale(base + stride - 1)
-                || seq == self.channels[k].last_seq
-                || !seq.is_finite()
-                || seq < 1.0
-            {
-                continue;
-            }
-            self.channels[k].last_seq = seq;
-            let seq = seq as u64;
+            let (seq, fields) = if k == 1 {
+                match self.tac_pending.pop_front() {
+                    Some((seq, f)) => (seq, f),
+                    None => continue,
+                }
+            } else {
+                let base = if k == 0 { DLG_BASE } else { MMI_BASE };
+                let seq = cin.get(base + stride - 1);
+                if cin.is_stale(base + stride - 1)
+                    || seq == self.channels[k].last_seq
+                    || !seq.is_finite()
+                    || seq < 1.0
+                {
+                    continue;
+                }
+                self.channels[k].last_seq = seq;
+                let mut f = [0.0; 6];
+                f.copy_from_slice(&cin.values()[base..base + stride - 1]);
+                (seq as u64, f)
+            };
             self.channels[k].seen = seq;
             let origin = Origin::Mmi { channel: k, seq };
-            let fields = &cin.values()[base..base + stride - 1];
-            match decode_mmi(fields) {
+            match decode_mmi(&fields) {
                 Some(MmiEvent::Answer(a)) => {
                     self.planner.answer(a);
                     self.ended(origin, 7);
@@ -343,7 +388,7 @@ impl Module for PlannerModule {
                 }
             }
         }
-        let pe_base = CHANNELS.len() * stride;
+        let pe_base = PE_BASE;
         let (action, flag, seq) = (cin.get(pe_base), cin.get(pe_base + 1), cin.get(pe_base + 2));
         let pe_fresh = !cin.is_stale(pe_base) && !cin.is_stale(pe_base + 2);
         let suggestion = if pe_fresh
@@ -453,5 +498,56 @@ impl Module for PlannerModule {
             self.ended(o, 6);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mca_robot::modules::harness::{Harness, cycle};
+    use std::time::Duration;
+
+    /// Two tactile commands 1 ms apart (one planner cycle) both reach the planner, in order,
+    /// one per cycle; the dialog channel keeps its latest-value layout.
+    #[test]
+    fn a_burst_on_the_tactile_ring_is_taken_command_by_command() {
+        let db = TaskDb::builtin().expect("builtin");
+        let home = db.find("home").expect("home");
+        let m = PlannerModule::new(db, PlannerConfig::default(), Vec::new()).expect("builds");
+        let mut h = Harness::new(Box::new(m));
+        let width = h.control_in.len();
+        h.feed_control(0, &vec![0.0; width]);
+        let mut ring = RingWriter::new(TAC_SLOTS, MMI_RING_FIELDS.len());
+        let mut region = vec![0.0; TAC_WIDTH];
+        let task = MmiEvent::Action(crate::planner::MmiAction::Task {
+            task: home,
+            params: [0.0; 3],
+        });
+        ring.push(&mut region, &super::super::wire::encode_mmi(&task));
+        ring.push(
+            &mut region,
+            &super::super::wire::encode_mmi(&MmiEvent::Action(crate::planner::MmiAction::Stop)),
+        );
+        h.feed_control(TAC_BASE, &region);
+        let period = Duration::from_millis(100);
+        let seen = h.iface.sensor_out.index_of("tac_seen").expect("element");
+        let outcome = h.iface.sensor_out.index_of("tac_outcome").expect("element");
+        let mut seen_after = Vec::new();
+        for k in 0..3 {
+            h.control(&cycle(k, period)).expect("control");
+            h.sense(&cycle(k, period)).expect("sense");
+            seen_after.push(h.sensor_out[seen]);
+        }
+        assert_eq!(seen_after, [1.0, 2.0, 2.0], "one tactile command per cycle");
+        assert_eq!(
+            h.sensor_out[outcome], 7.0,
+            "the stop, handled at once, came second"
+        );
+        assert_eq!(
+            h.iface.control_in.index_of("tac0_seq"),
+            Some(TAC_BASE),
+            "the ring sits where tac_* was"
+        );
+        assert_eq!(h.iface.control_in.index_of("mmi_seq"), Some(MMI_BASE + 6));
     }
 }

@@ -1,10 +1,14 @@
 //! Edge layouts between the planning modules (all lists of f64; events ride on rings of
 //! [`mca_robot::ring`], so none is lost between parts or rates).
 //!
-//! * MMI command channel (dialog manager, tactile language, other MMI -> task planner), 7
-//!   elements [`MMI_FIELDS`]: `kind` (0 none, 1 task, 2 stop, 3 answer), `task` (task index + 1
-//!   in the task database), `p1 p2 p3`, `answer` (1 yes, 2 no), `seq` (+1 per command; a new
-//!   value is a new command).
+//! * MMI command channel (dialog manager, other MMI -> task planner), 7 elements
+//!   [`MMI_FIELDS`]: `kind` (0 none, 1 task, 2 stop, 3 answer), `task` (task index + 1 in the
+//!   task database), `p1 p2 p3`, `answer` (1 yes, 2 no), `seq` (+1 per command; a new value is
+//!   a new command). Latest value: of two commands within one planner cycle only the second
+//!   arrives, which is fine for an utterance a second.
+//! * The tactile language's channel is a ring of [`TAC_SLOTS`] slots ([`tac_ring_spec`]) of
+//!   the same fields without `seq` ([`MMI_RING_FIELDS`]): the DFA may send two commands 1 ms
+//!   apart, and both must reach the 10 Hz planner.
 //! * Task requests (task planner -> supervisor): ring `r0..r7` of [`REQ_FIELDS`]: `op`
 //!   (1 submit, 2 abort `instance`, 3 abort all), `task`, `source` (1 MMI, 2 PE, 3 idle),
 //!   `pe_flag`, `p1 p2 p3`, `req` (the planner's request number), `pe_seq` (the proactive
@@ -20,6 +24,18 @@ use crate::supervisor::{DiscardReason, Report, Source, TaskRequest};
 use crate::taskdb::TaskId;
 
 pub const MMI_FIELDS: [&str; 7] = ["kind", "task", "p1", "p2", "p3", "answer", "seq"];
+/// The fields of one slot of an MMI ring: the channel without its `seq` (the ring numbers
+/// the events itself).
+pub const MMI_RING_FIELDS: [&str; 6] = ["kind", "task", "p1", "p2", "p3", "answer"];
+/// Slots of the tactile channel's ring: the language sends commands up to 1 ms apart, the
+/// planner reads at 10 Hz, so up to this many commands per planner cycle arrive whole.
+pub const TAC_SLOTS: usize = 4;
+
+/// The tactile MMI channel as a ring ([`mca_robot::ring`]): `tac0_seq tac0_kind tac0_task
+/// tac0_p1 tac0_p2 tac0_p3 tac0_answer` .. `tac3_*`; event number n is in slot (n-1) % 4.
+pub fn tac_ring_spec() -> mca_core::EdgeSpec {
+    mca_robot::ring::ring_spec("tac", TAC_SLOTS, &MMI_RING_FIELDS)
+}
 pub const REQ_SLOTS: usize = 8;
 pub const REQ_FIELDS: [&str; 10] = [
     "op", "task", "source", "pe_flag", "p1", "p2", "p3", "req", "pe_seq", "instance",

@@ -127,7 +127,12 @@ impl Module for Guard {
             .control_in(control_in_spec())
             .control_out(setpoints_spec())
             .sensor_in(state_spec())
-            .sensor_out(EdgeSpec::new(["stopped", "stops", "halt_cycles", "releases"]))
+            .sensor_out(EdgeSpec::new([
+                "stopped",
+                "stops",
+                "halt_cycles",
+                "releases",
+            ]))
     }
 
     fn sense(&mut self, _cycle: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {

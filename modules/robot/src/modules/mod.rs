@@ -4,7 +4,9 @@
 //! * `robot.skills` ([`skills`]): the arm and hand planners executing skill objects; requests
 //!   in and signals out in the layouts of [`crate::skill::wire`], the robot state in and the
 //!   setpoints out in the layouts of [`crate::edges`].
+//! * `robot.guard` ([`guard`]): the stop line between the skills and the driver.
 
+pub mod guard;
 pub mod harness;
 pub mod sim;
 pub mod skills;
@@ -15,5 +17,6 @@ use mca_core::{Registry, RegistryError};
 pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
     r.register(sim::descriptor())?;
     r.register(skills::descriptor())?;
+    r.register(guard::descriptor())?;
     Ok(())
 }

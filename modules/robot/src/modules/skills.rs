@@ -19,12 +19,25 @@
 //! Safety: a stale robot state holds the arm and runs no skill; requests that go stale after
 //! they were live (the supervisor's part is gone, and with it the watchdog) abort every skill
 //! into its safe state.
+//!
+//! Direct control (parameter `direct = true`, [`crate::direct`]): control_in gets the direct
+//! block after the request ring, the element names of `language.direct`'s control_out
+//! ([`crate::direct::DIRECT_IN`]: `active origin_seq tcp_dx tcp_dy tcp_dz tcp_vz elbow tcp_pan
+//! tcp_tilt head_pan head_tilt push beat`). Wire both producers with `by_name = true`
+//! (`supervisor.control_out` and `direct.control_out` to `skills.control_in`). While no arm
+//! skill runs, the finger offsets move the TCP (and head) from the pose at touch-down; an arm
+//! skill, an abort or timeout request for the arm (what a stop from any MMI becomes) and a stale
+//! direct input (edge stale, or `beat` frozen for `direct_stale_s`) end the motion with a hold;
+//! after a skill or a stop it resumes only at the next touch-down, after a stale input when
+//! the input is fresh again (logged: "direct control drives the arm", "direct
+//! control ended"; sensor_out stays the supervisor's layout).
 
 use mca_core::{
     BlackboardAccess, BlackboardReader, ControlIo, Cycle, Interface, Module, ModuleDescriptor,
     ModuleError, ParamSpec, SenseIo,
 };
 
+use crate::direct::{DIRECT_IN, DirectControl, DirectInput, DirectOutput, DirectParams};
 use crate::driver::{ArmCommand, RobotState, Setpoints};
 use crate::edges::{STATE, decode_state, encode_setpoints, setpoints_spec, state_spec};
 use crate::ring::{RingReader, RingWriter, ring_spec};
@@ -71,6 +84,8 @@ pub struct SkillsModule {
     requests_live: bool,
     held: Option<ObjectKind>,
     bad_requests: u64,
+    direct: Option<DirectControl>,
+    direct_input: DirectInput,
 }
 
 impl SkillsModule {
@@ -90,7 +105,15 @@ impl SkillsModule {
             requests_live: false,
             held: None,
             bad_requests: 0,
+            direct: None,
+            direct_input: DirectInput::default(),
         }
+    }
+
+    /// Adds the direct-control input (parameter `direct`).
+    pub fn with_direct(mut self, params: DirectParams) -> SkillsModule {
+        self.direct = Some(DirectControl::new(params));
+        self
     }
 
     fn executor(&mut self, d: Domain) -> &mut Executor {
@@ -131,6 +154,13 @@ impl SkillsModule {
                 }
                 if matches!(req, ExecRequest::Start(_)) {
                     self.waiting.retain(|w| w.domain != domain);
+                }
+                if domain == Domain::Arm
+                    && !matches!(req, ExecRequest::Start(_))
+                    && let Some(d) = self.direct.as_mut()
+                {
+                    // A stop from any MMI reaches the arm as an abort: it ends direct motion too.
+                    d.stop(&self.direct_input);
                 }
                 let st = self.state.clone();
                 if self.executor(domain).request(&req, &st).is_err() {
@@ -197,8 +227,13 @@ impl Module for SkillsModule {
         let mut out = ring_spec("s", SIGNAL_SLOTS, &SIGNAL_FIELDS);
         out.elements
             .extend(mca_core::EdgeSpec::new(STATUS).elements);
+        let mut cin = ring_spec("x", EXEC_SLOTS, &EXEC_FIELDS);
+        if self.direct.is_some() {
+            cin.elements
+                .extend(mca_core::EdgeSpec::new(DIRECT_IN).elements);
+        }
         let i = Interface::new()
-            .control_in(ring_spec("x", EXEC_SLOTS, &EXEC_FIELDS))
+            .control_in(cin)
             .sensor_in(state_spec())
             .control_out(setpoints_spec())
             .sensor_out(out);
@@ -227,6 +262,13 @@ impl Module for SkillsModule {
             decode_state(io.sensor_in.values(), &mut self.state);
         }
         let width = self.requests.width().min(io.control_in.width());
+        if self.direct.is_some() {
+            let base = self.requests.width();
+            let v = io.control_in.values();
+            let block = v.get(base..base + DIRECT_IN.len()).unwrap_or(&[]);
+            let fresh = (base..base + DIRECT_IN.len()).all(|i| !io.control_in.is_stale(i));
+            self.direct_input = DirectInput::from_elements(block, fresh);
+        }
         if width > 0 && !io.control_in.is_stale(0) {
             self.requests_live = true;
             let region = &io.control_in.values()[..width];
@@ -257,6 +299,28 @@ impl Module for SkillsModule {
             for ex in [&mut self.arm, &mut self.hand] {
                 if let Some(sig) = ex.step(&self.state, dt, &mut self.setpoints) {
                     self.outbox.push(sig);
+                }
+            }
+            let arm_free = self.arm.current().is_none()
+                && !self.waiting.iter().any(|w| w.domain == Domain::Arm);
+            if let Some(d) = self.direct.as_mut() {
+                let was = d.moving();
+                let out = d.step(&self.direct_input, &self.state, arm_free, dt);
+                if d.moving() != was {
+                    // The sensor_out stays the supervisor's layout, so the log tells.
+                    if d.moving() {
+                        tracing::info!("direct control drives the arm");
+                    } else {
+                        tracing::info!("direct control ended: the arm holds");
+                    }
+                }
+                match out {
+                    DirectOutput::Idle => {}
+                    DirectOutput::Hold => self.setpoints.arm = ArmCommand::Hold,
+                    DirectOutput::Move { pose, elbow, head } => {
+                        self.setpoints.arm = ArmCommand::Cartesian { pose, elbow };
+                        self.setpoints.head = head;
+                    }
                 }
             }
             if self.state.held != self.held {
@@ -307,8 +371,38 @@ pub fn descriptor() -> ModuleDescriptor {
                 "read skill objects from the blackboard port 'skills' (else they come on the request edge)",
             )
             .startup_only(),
+            ParamSpec::bool(
+                "direct",
+                false,
+                "take direct-control offsets from language.direct on control_in (after the request ring)",
+            )
+            .startup_only(),
+            ParamSpec::f64(
+                "direct_stale_s",
+                DirectParams::default().stale_s,
+                "s without a new direct 'beat' after which the direct input is stale (hold)",
+            )
+            .range(0.001, 10.0)
+            .startup_only(),
+            ParamSpec::f64(
+                "direct_max_offset",
+                DirectParams::default().max_offset,
+                "largest TCP offset from the touch-down pose in direct control, m",
+            )
+            .range(0.0, 2.0)
+            .startup_only(),
         ],
-        build: |p| Ok(Box::new(SkillsModule::new(p.bool("blackboard")?))),
+        build: |p| {
+            let m = SkillsModule::new(p.bool("blackboard")?);
+            Ok(Box::new(if p.bool("direct")? {
+                m.with_direct(DirectParams {
+                    stale_s: p.f64("direct_stale_s")?,
+                    max_offset: p.f64("direct_max_offset")?,
+                })
+            } else {
+                m
+            }))
+        },
     }
 }
 
@@ -561,6 +655,92 @@ mod tests {
             "the hand planner runs instance 11"
         );
         assert!(rig.got.is_empty());
+    }
+
+    /// Feeds the direct block: active, origin, pad offsets dx (right) and dy (away), beat.
+    fn direct(rig: &mut Rig, active: bool, origin: f64, dx: f64, dy: f64, beat: f64) {
+        let base = EXEC_SLOTS * (EXEC_FIELDS.len() + 1);
+        let mut v = [0.0; 13];
+        v[0] = f64::from(u8::from(active));
+        v[1] = origin;
+        v[2] = dx;
+        v[3] = dy;
+        v[12] = beat;
+        rig.skills.feed_control(base, &v);
+    }
+
+    #[test]
+    fn direct_offsets_move_the_tcp_and_stop_when_the_beat_freezes() {
+        let mut rig = Rig::new(SkillsModule::new(false).with_direct(DirectParams::default()));
+        rig.step();
+        let (x0, y0) = (rig.state("x"), rig.state("y"));
+        // The finger moves 4 cm right and 2 cm away over 1 s, then rests.
+        for i in 0..2500 {
+            let s = (f64::from(i) / 1000.0).min(1.0);
+            direct(&mut rig, true, 1.0, 0.04 * s, 0.02 * s, f64::from(i));
+            rig.step();
+        }
+        let (dx, dy) = (rig.state("x") - x0, rig.state("y") - y0);
+        assert!(
+            (dx - 0.02).abs() < 0.003 && (dy + 0.04).abs() < 0.003,
+            "{dx} {dy}"
+        );
+        assert_eq!(rig.mode(), 2.0, "Cartesian towards the finger's offset");
+        // The language part freezes: the beat stops while the finger "moves" on.
+        for _ in 0..150 {
+            direct(&mut rig, true, 1.0, 0.10, 0.02, 9999.0);
+            rig.step();
+        }
+        assert_eq!(rig.mode(), 0.0, "a frozen beat holds the arm");
+        // The beat comes back: the same touch goes on from the same touch-down pose, so the
+        // arm heads for 10 cm right of where the finger first touched.
+        for i in 0..3000 {
+            direct(&mut rig, true, 1.0, 0.10, 0.02, 10000.0 + f64::from(i));
+            rig.step();
+        }
+        let dy = rig.state("y") - y0;
+        assert!((dy + 0.10).abs() < 0.005, "dy {dy}");
+    }
+
+    #[test]
+    fn an_arm_skill_and_an_abort_take_the_arm_from_direct_control() {
+        let mut rig = Rig::new(SkillsModule::new(false).with_direct(DirectParams::default()));
+        rig.step();
+        for i in 0..50 {
+            direct(&mut rig, true, 1.0, 0.0, 0.05, f64::from(i));
+            rig.step();
+        }
+        rig.send(Domain::Arm, move_rel(3, 0.05), None);
+        let mut beat = 100.0;
+        for _ in 0..3000 {
+            beat += 1.0;
+            direct(&mut rig, true, 1.0, 0.0, 0.05, beat);
+            if !rig.step().is_empty() {
+                break;
+            }
+        }
+        assert_eq!(rig.got.first().map(|s| s.kind), Some(SignalKind::Done));
+        // The skill ended with the finger still down: direct motion waits for a new touch.
+        for _ in 0..50 {
+            beat += 1.0;
+            direct(&mut rig, true, 1.0, 0.0, 0.05, beat);
+            rig.step();
+        }
+        assert_eq!(rig.mode(), 0.0);
+        beat += 1.0;
+        direct(&mut rig, true, 2.0, 0.0, 0.05, beat);
+        rig.step();
+        assert_eq!(rig.mode(), 2.0, "a new touch-down drives again");
+        rig.send(Domain::Arm, ExecRequest::Abort { instance: 77 }, None);
+        beat += 1.0;
+        direct(&mut rig, true, 2.0, 0.0, 0.05, beat);
+        rig.step();
+        rig.step();
+        assert_eq!(
+            rig.mode(),
+            0.0,
+            "a stop (abort for the arm) ends direct motion"
+        );
     }
 
     #[test]

@@ -69,23 +69,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let span = tracing::info_span!("bridge", host = %host);
     let _g = span.enter();
     for (peer, dir) in &plan.outgoing {
+        // Edges by producer port, blackboards by name.
         let edges: Vec<String> = dir
             .edges
             .iter()
             .map(|e| format!("{}.{}", e.module, e.kind))
+            .chain(dir.boards.iter().map(|b| format!("blackboard {}", b.name)))
             .collect();
         tracing::info!("to {} at {}: {}", peer.name, peer.address, edges.join(", "));
     }
     for (peer, dir) in &plan.incoming {
+        // Edges by producer port, blackboards by name.
         let edges: Vec<String> = dir
             .edges
             .iter()
             .map(|e| format!("{}.{}", e.module, e.kind))
+            .chain(dir.boards.iter().map(|b| format!("blackboard {}", b.name)))
             .collect();
         tracing::info!("from {}: {}", peer.name, edges.join(", "));
     }
     if plan.outgoing.is_empty() && plan.incoming.is_empty() {
-        tracing::info!("no edge crosses host '{host}': nothing to carry");
+        tracing::info!("no edge or blackboard crosses host '{host}': nothing to carry");
     }
     if let Some(d) = args.duration {
         let stop = stop.clone();

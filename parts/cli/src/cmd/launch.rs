@@ -149,7 +149,13 @@ struct Managed {
     next_start: Option<Instant>,
     backoff: Duration,
     gave_up: bool,
+    /// When the running child was started: a part that ran healthy for a while gets its restart
+    /// count and backoff back, so a long run does not use up `max_restarts` on rare failures.
+    started_at: Option<Instant>,
 }
+
+/// A part that ran this long before it ended counts as healthy again.
+const HEALTHY_RUN: Duration = Duration::from_secs(60);
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let spec = ConfigSpec::parse(args.config.as_deref());
@@ -159,15 +165,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         match (&args.script, args.config.is_none() && !args.no_script) {
             (Some(s), _) if s == "embedded" => Driver::Script(
-                crate::demo::script::parse(crate::demo::script::EMBEDDED, "embedded:demo/script.toml")
-                    .map_err(anyhow::Error::msg)?,
+                crate::demo::script::parse(
+                    crate::demo::script::EMBEDDED,
+                    "embedded:demo/script.toml",
+                )
+                .map_err(anyhow::Error::msg)?,
             ),
             (Some(s), _) => {
                 Driver::Script(crate::demo::script::load(Path::new(s)).map_err(anyhow::Error::msg)?)
             }
             (None, true) => Driver::Script(
-                crate::demo::script::parse(crate::demo::script::EMBEDDED, "embedded:demo/script.toml")
-                    .map_err(anyhow::Error::msg)?,
+                crate::demo::script::parse(
+                    crate::demo::script::EMBEDDED,
+                    "embedded:demo/script.toml",
+                )
+                .map_err(anyhow::Error::msg)?,
             ),
             (None, false) => Driver::None,
         }
@@ -219,6 +231,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             next_start: Some(Instant::now()),
             backoff: sys.parts[p].backoff,
             gave_up: false,
+            started_at: None,
         })
         .collect();
     if parts.is_empty() {
@@ -248,6 +261,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             next_start: Some(Instant::now()),
             backoff,
             gave_up: false,
+            started_at: None,
         });
     }
     say(&format!(
@@ -271,7 +285,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .map(|m| m.part.name.clone())
         .collect();
     let driver_done = Arc::new(AtomicBool::new(false));
-    let driver_thread = spawn_driver(driver, &prefix, &part_names, stop.clone(), driver_done.clone());
+    let driver_thread = spawn_driver(
+        driver,
+        &prefix,
+        &part_names,
+        stop.clone(),
+        driver_done.clone(),
+    );
 
     while !stop.load(Ordering::Relaxed)
         && !driver_done.load(Ordering::Relaxed)
@@ -383,7 +403,8 @@ fn spawn_driver(
         Driver::None => None,
         Driver::Script(script) => Some(std::thread::spawn(move || {
             let result = (|| -> anyhow::Result<crate::demo::Outcome> {
-                let mut d = crate::demo::Director::new(&prefix, &script, &stop, Box::new(Progress))?;
+                let mut d =
+                    crate::demo::Director::new(&prefix, &script, &stop, Box::new(Progress))?;
                 d.wait_ready(&parts, Duration::from_secs(30))?;
                 Ok(d.play())
             })();
@@ -442,6 +463,13 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, sets: &[String], trans
                 if failed {
                     m.failures += 1;
                 }
+                if m.started_at
+                    .take()
+                    .is_some_and(|t| t.elapsed() >= HEALTHY_RUN)
+                {
+                    m.restarts = 0;
+                    m.backoff = m.part.backoff;
+                }
                 // A killed part cannot clean up its shared memory: do it before anyone reuses it.
                 transport.cleanup_dead();
                 let restart = match m.part.restart {
@@ -494,11 +522,29 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, sets: &[String], trans
                 ));
                 m.child = Some(child);
                 m.next_start = None;
+                m.started_at = Some(Instant::now());
             }
             Err(e) => {
-                alert(&format!("cannot start part {}: {e}", m.part.name));
                 m.failures += 1;
-                m.next_start = None;
+                // A failed spawn (the binary being replaced, too many processes) is a failure
+                // like any other: the restart policy decides whether to try again.
+                let again = !matches!(m.part.restart, RestartPolicy::Never)
+                    && m.restarts < m.part.max_restarts;
+                if again {
+                    m.restarts += 1;
+                    alert(&format!(
+                        "cannot start part {}: {e}; trying again in {} ms (restart {} of {})",
+                        m.part.name,
+                        m.backoff.as_millis(),
+                        m.restarts,
+                        m.part.max_restarts
+                    ));
+                    m.next_start = Some(Instant::now() + m.backoff);
+                    m.backoff = (m.backoff * 2).min(MAX_BACKOFF);
+                } else {
+                    alert(&format!("cannot start part {}: {e}", m.part.name));
+                    m.next_start = None;
+                }
             }
         }
     }

@@ -10,6 +10,7 @@ mod bench;
 mod bridge;
 mod check;
 mod graph;
+mod gui;
 mod language;
 mod launch;
 mod mission;
@@ -34,6 +35,8 @@ pub enum Command {
     Check(check::Args),
     /// Draw the module graph of a config as text, dot, json or mermaid.
     Graph(graph::Args),
+    /// The web GUI: widgets bound to a running system's edges, parameters and blackboards.
+    Gui(gui::Args),
     /// Inspect a running system: parts, graph, values, parameters, timing.
     Admin(admin::Args),
     /// Say something to the running system's dialog manager and print its answer.
@@ -75,6 +78,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Bench(a) => bench::run(a),
         Command::Bridge(a) => bridge::run(a),
         Command::Admin(a) => admin::run(a),
+        Command::Gui(a) => gui::run(a),
         Command::Say(a) => say::say(a),
         Command::Dialog(a) => say::dialog(a),
         Command::Modules(a) => modules::run(a),

@@ -55,6 +55,23 @@ enum Sub {
         #[arg(long)]
         json: bool,
     },
+    /// Write on the simulated pad of the running system (a tactile.sensor module):
+    /// `play NAME..`, `draw FINGER X,Y.. [over S]`, `touch|move FINGER X Y`, `lift FINGER`,
+    /// `clear`, `status` (cells: x = column, y = row).
+    Pad {
+        /// The request, e.g. `play prismatic5` or `draw 0 14.5,0.5` (put `--` before words
+        /// that start with a minus).
+        #[arg(required = true, num_args = 1..)]
+        request: Vec<String>,
+        /// The sensor module (default: the running system's tactile.sensor module).
+        #[arg(long)]
+        module: Option<String>,
+        #[arg(long)]
+        prefix: Option<String>,
+        /// Wait (at most this many seconds) until what was queued has finished (done_seq).
+        #[arg(long)]
+        wait: Option<f64>,
+    },
     /// Replay a recording (CSV or .bin) through image processing, tracking and recognition.
     Replay {
         file: PathBuf,
@@ -114,6 +131,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             print_events(&events, json)
         }
+        Sub::Pad {
+            request,
+            module,
+            prefix,
+            wait,
+        } => pad(&request.join(" "), module, prefix, wait),
         Sub::Replay { file, json } => {
             let recording = Recording::load(&file)?;
             let last = recording.frames.last().map_or(0.0, |f| f.0);
@@ -245,4 +268,52 @@ fn print_events(events: &[Event], json: bool) -> anyhow::Result<ExitCode> {
         }
     }
     emit(&text)
+}
+
+/// `mca tactile pad`: one request to the running pad, optionally waiting for its items.
+fn pad(
+    text: &str,
+    module: Option<String>,
+    prefix: Option<String>,
+    wait: Option<f64>,
+) -> anyhow::Result<ExitCode> {
+    let admin = mca_admin::Admin::new(&prefix.unwrap_or_else(crate::system::default_prefix))?;
+    let module = match module {
+        Some(m) => m,
+        None => admin
+            .modules_of_type("tactile.sensor")?
+            .into_iter()
+            .next()
+            .ok_or_else(|| anyhow::anyhow!("the running system has no tactile.sensor module"))?,
+    };
+    let answer = admin.request(&module, text)?;
+    println!("{answer}");
+    let Some(limit) = wait else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    // The pad says which done_seq means "everything just queued has finished".
+    let Some(target) = answer
+        .split("done_seq reaches ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|n| n.parse::<f64>().ok())
+    else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    let path = mca_admin::Path::parse(&format!("{module}.sensor_out.done_seq"))
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let until = std::time::Instant::now() + std::time::Duration::from_secs_f64(limit.max(0.0));
+    loop {
+        let v = admin.values(&path)?;
+        let done = v["element"]["value"].as_f64().unwrap_or(0.0);
+        if done >= target {
+            println!("done_seq {done}");
+            return Ok(ExitCode::SUCCESS);
+        }
+        if std::time::Instant::now() > until {
+            eprintln!("error: done_seq is {done}, still short of {target} after {limit} s");
+            return Ok(ExitCode::FAILURE);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
 }

@@ -108,7 +108,10 @@ impl ReplyWatch {
         let Ok(v) = admin.values(&path) else {
             return false;
         };
-        let els = v["edges"]["sensor_out"].as_array().cloned().unwrap_or_default();
+        let els = v["edges"]["sensor_out"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
         let get = |i: usize| els.get(i).and_then(|e| e["value"].as_f64()).unwrap_or(0.0);
         let seq = get(0);
         let new = self.last.is_some_and(|l| l != seq);
@@ -150,7 +153,12 @@ fn status(admin: &Admin) -> String {
             .ok()
             .and_then(|p| admin.values(&p).ok())
             .and_then(|v| v["element"]["value"].as_f64())
-            .map_or("?".to_string(), |v| format!("{v:.3}").trim_end_matches('0').trim_end_matches('.').to_string())
+            .map_or("?".to_string(), |v| {
+                format!("{v:.3}")
+                    .trim_end_matches('0')
+                    .trim_end_matches('.')
+                    .to_string()
+            })
     };
     format!(
         "planner: state {} task {} (started {}, finished {}, aborted {}); guard stopped {}; tool at ({}, {}, {}) m, holding {}",

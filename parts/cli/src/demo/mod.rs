@@ -7,6 +7,7 @@
 pub mod interactive;
 pub mod pad;
 pub mod script;
+mod user;
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -62,7 +63,7 @@ struct EventCounter {
 }
 
 pub struct Director<'a> {
-    admin: Admin,
+    pub(crate) admin: Admin,
     script: &'a Script,
     stop: &'a AtomicBool,
     t0: Instant,
@@ -137,7 +138,7 @@ impl<'a> Director<'a> {
     }
 
     /// Sleeps `d`, polling the event counters, unless the user stops the run.
-    fn pause(&mut self, d: Duration) -> bool {
+    pub(crate) fn pause(&mut self, d: Duration) -> bool {
         let until = Instant::now() + d;
         while Instant::now() < until {
             if self.stop.load(Ordering::Relaxed) {
@@ -227,7 +228,8 @@ impl<'a> Director<'a> {
         self.show(&format!("demonstration: {}", script.demo.title));
         for (k, step) in script.steps.iter().enumerate() {
             if self.stop.load(Ordering::Relaxed) {
-                outcome.failed_step = Some(format!("step {} not reached: stopped by the user", k + 1));
+                outcome.failed_step =
+                    Some(format!("step {} not reached: stopped by the user", k + 1));
                 break;
             }
             match self.step(step) {
@@ -326,6 +328,14 @@ impl<'a> Director<'a> {
                 began.elapsed().as_secs_f64()
             ));
         }
+        if let Some(st) = &step.steer {
+            let began = Instant::now();
+            let what = self.steer(st)?;
+            self.show(&format!(
+                "  the user's hand on the pad: {what} ({:.1} s)",
+                began.elapsed().as_secs_f64()
+            ));
+        }
         if let (Some(c), Some(start)) = (&step.check, check_start) {
             // A check may name a condition that takes a moment to show (a count that is about to
             // go up): give it its timeout, default 2 s, before it counts as failed.
@@ -385,7 +395,9 @@ pub fn summary_text(o: &Outcome, folder: &Path, part_lines: &[String]) -> String
             "  {:<28} {} stop(s); arm at rest {} robot cycle(s) after the last stop reached the robot part",
             "stop",
             st["stops"].as_f64().map_or("?".into(), |v| v.to_string()),
-            st["halt_cycles"].as_f64().map_or("?".into(), |v| v.to_string()),
+            st["halt_cycles"]
+                .as_f64()
+                .map_or("?".into(), |v| v.to_string()),
         ));
     }
     let overruns: Vec<String> = o
@@ -400,7 +412,11 @@ pub fn summary_text(o: &Outcome, folder: &Path, part_lines: &[String]) -> String
             )
         })
         .collect();
-    line(format!("  {:<28} {}", "cycle overruns", overruns.join(", ")));
+    line(format!(
+        "  {:<28} {}",
+        "cycle overruns",
+        overruns.join(", ")
+    ));
     for l in part_lines {
         line(format!("  {l}"));
     }

@@ -148,7 +148,11 @@ fn run(
             Event::Key(k) if k.kind == KeyEventKind::Press => match k.code {
                 KeyCode::Char('q') | KeyCode::Esc => {
                     if down {
-                        send(format!("lift {}", FINGERS[finger]), &mut sent, &mut last_answer);
+                        send(
+                            format!("lift {}", FINGERS[finger]),
+                            &mut sent,
+                            &mut last_answer,
+                        );
                     }
                     return Ok(format!("pad closed after {sent} request(s)"));
                 }
@@ -168,14 +172,22 @@ fn run(
                 match m.kind {
                     MouseEventKind::Down(MouseButton::Left) if inside => {
                         down = true;
-                        send(format!("touch {f} {cx:.2} {cy:.2}"), &mut sent, &mut last_answer);
+                        send(
+                            format!("touch {f} {cx:.2} {cy:.2}"),
+                            &mut sent,
+                            &mut last_answer,
+                        );
                     }
-                    MouseEventKind::Drag(MouseButton::Left) if down && inside => {
-                        // The pad samples at its frame rate; more requests would only queue.
-                        if last_move.elapsed() >= Duration::from_millis(15) {
-                            last_move = Instant::now();
-                            send(format!("move {f} {cx:.2} {cy:.2}"), &mut sent, &mut last_answer);
-                        }
+                    // The pad samples at its frame rate; more requests would only queue.
+                    MouseEventKind::Drag(MouseButton::Left)
+                        if down && inside && last_move.elapsed() >= Duration::from_millis(15) =>
+                    {
+                        last_move = Instant::now();
+                        send(
+                            format!("move {f} {cx:.2} {cy:.2}"),
+                            &mut sent,
+                            &mut last_answer,
+                        );
                     }
                     MouseEventKind::Up(MouseButton::Left) if down => {
                         down = false;

@@ -21,10 +21,11 @@
 //! set = { param = "planner.idle_after", value = "30" }
 //! wait = 1.5                                    # seconds
 //! until = { value = "planner.sensor_out.finished", ge = 1, delta = true, timeout = 30 }
+//! steer = { pad = "sensor", direct = "direct", tcp = ["sim.sensor_out.x", ...], target = [...], offset = [-0.12, 0, 0], tol = 0.01 }
 //! check = { name = "bottle in hand", value = "sim.sensor_out.held", eq = 4 }
 //! ```
 //!
-//! A step's fields run in this order: section, note, set, request, say, wait, until, check.
+//! A step's fields run in this order: section, note, set, request, say, wait, until, steer, check.
 
 use std::path::Path;
 
@@ -71,6 +72,7 @@ pub struct Step {
     pub say: Option<String>,
     pub wait: Option<f64>,
     pub until: Option<Cond>,
+    pub steer: Option<Steer>,
     pub check: Option<Check>,
     /// Filled in by [`parse`]: the line of the step in its file, for messages.
     #[serde(skip)]
@@ -116,6 +118,29 @@ pub struct Cond {
 
 fn default_tol() -> f64 {
     1e-6
+}
+
+/// The simulated user steering the hand in direct mode, as a person watching the robot would:
+/// middle-finger strokes on the pad for x-y, a second finger beside it for z, repeated until the
+/// tool is within `tol` of the target. The pad must be in direct hand mode already.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Steer {
+    /// The pad module (`tactile.sensor`).
+    pub pad: String,
+    /// The `language.direct` module, whose `xy_scale` and `z_speed_scale` the user knows.
+    pub direct: String,
+    /// Tool position: three `MODULE.EDGE.ELEMENT` paths (x, y, z).
+    pub tcp: [String; 3],
+    /// Target: three paths (e.g. an object's position) ...
+    pub target: [String; 3],
+    /// ... plus this offset, m.
+    #[serde(default)]
+    pub offset: [f64; 3],
+    /// How close is close enough, m.
+    pub tol: f64,
+    /// Strokes before the step fails (default 12).
+    pub max_strokes: Option<u32>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -165,7 +190,10 @@ impl Cond {
             .iter()
             .all(Option::is_none)
         {
-            return Err(format!("condition on {} compares nothing (give eq, ne, ge, le, gt or lt)", self.value));
+            return Err(format!(
+                "condition on {} compares nothing (give eq, ne, ge, le, gt or lt)",
+                self.value
+            ));
         }
         if self.value.split('.').count() != 3 {
             return Err(format!("value `{}` is not MODULE.EDGE.ELEMENT", self.value));
@@ -182,9 +210,10 @@ pub const EMBEDDED: &str = include_str!("../../../../config/demo/script.toml");
 
 /// Parses a script; errors name the file and line.
 pub fn parse(text: &str, file: &str) -> Result<Script, String> {
-    let line_of = |offset: usize| text[..offset.min(text.len())].lines().count().max(1);
+    // Counted on bytes: a span next to a multi-byte character is no char boundary to slice at.
+    let line_of = |offset: usize| 1 + text.bytes().take(offset).filter(|b| *b == b'\n').count();
     let mut script: Script = toml::from_str(text).map_err(|e| {
-        let line = e.span().map_or(1, |s| line_of(s.start + 1));
+        let line = e.span().map_or(1, |s| line_of(s.start));
         format!("{file}:{line}: {}", e.message())
     })?;
     // serde does not keep spans of array-of-table entries: find each `[[step]]` header instead.
@@ -202,6 +231,19 @@ pub fn parse(text: &str, file: &str) -> Result<Script, String> {
         }
         if let Some(c) = &step.check {
             c.cond.validate().map_err(at)?;
+        }
+        if let Some(st) = &step.steer {
+            if !(st.tol.is_finite() && st.tol > 0.0) {
+                return Err(at("steer: tol must be a positive distance in metres".into()));
+            }
+            if let Some(p) = st
+                .tcp
+                .iter()
+                .chain(&st.target)
+                .find(|p| p.split('.').count() != 3)
+            {
+                return Err(at(format!("steer: `{p}` is not MODULE.EDGE.ELEMENT")));
+            }
         }
         if step.wait.is_some_and(|w| !(w.is_finite() && w >= 0.0)) {
             return Err(at("wait must be a non-negative number of seconds".into()));
@@ -247,7 +289,8 @@ mod tests {
         assert!(e.contains("compares nothing"), "{e}");
         let e = parse("[demo]\ntitle = \"t\"\n[[step]]\nsay = 3\n", "s.toml").expect_err("refused");
         assert!(e.starts_with("s.toml:4:"), "{e}");
-        let e = parse("[demo]\ntitle = \"t\"\n[[step]]\ndance = 1\n", "s.toml").expect_err("refused");
+        let e =
+            parse("[demo]\ntitle = \"t\"\n[[step]]\ndance = 1\n", "s.toml").expect_err("refused");
         assert!(e.contains("unknown field `dance`"), "{e}");
     }
 

@@ -25,7 +25,8 @@ pub struct Args {
 
 #[derive(clap::Subcommand, Debug)]
 enum What {
-    /// The parts alive on this host: name, pid, state, threads and cycle times.
+    /// The parts alive on this host and, through the bridge, on the other hosts: name, pid,
+    /// state, host, threads and cycle times.
     Ls,
     /// The live hierarchy parts > groups > modules with all edges.
     Graph {
@@ -89,7 +90,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 fn ls(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
-    let parts = admin.parts();
+    // Other hosts' parts come from this host's bridge, marked `remote` and with their host.
+    let parts = admin.all_parts();
     if json {
         println!("{}", serde_json::to_string_pretty(&parts)?);
         return Ok(ExitCode::SUCCESS);

@@ -1,0 +1,195 @@
+//! One thread per peer host carries both directions of the pair: it sends what the peer
+//! consumes ([`Outgoing`], over the connection our connector dialled) and publishes what the
+//! peer produces ([`Incoming`], over the connection the peer dialled and our listener
+//! accepted).
+//!
+//! Why one thread, not one per direction: a ping-pong through two bridges would otherwise pass
+//! six polling threads (two ends, two per bridge) on the way, and on a machine with fewer
+//! cores than that each hop may wait for another poller's time slice. Both sockets are polled
+//! without blocking; after any traffic the thread stays hot (polls, yielding in between) for
+//! [`HOT_NS`], then falls back to short sleeps so an idle bridge does not burn a core.
+//! (Blocking on the socket or an iceoryx2 event instead costs a thread wake-up per frame, tens of
+//! microseconds here, against sub-microsecond iceoryx2 hops.)
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::time::Duration;
+
+use mca_runtime::Transport;
+use mca_runtime::clock::mono_ns;
+
+use crate::admin::Listings;
+use crate::dial::{Dialler, Outgoing};
+use crate::link::Conn;
+use crate::listen::{Accepted, Incoming};
+use crate::plan::Direction;
+use crate::{LinkStats, REFRESH_NS};
+
+/// How long the thread keeps polling hot after the last frame in either direction.
+pub const HOT_NS: u64 = 2_000_000;
+const COLD_SLEEP: Duration = Duration::from_micros(100);
+
+/// The sending side's connections: where our connector hands them over, where to report one
+/// lost, and the connector itself until the link thread starts it.
+pub struct Dialled {
+    pub up: Receiver<Box<dyn Conn>>,
+    pub lost: Sender<String>,
+    pub connector: Option<Connector>,
+}
+
+/// The connector thread's half of [`Dialled`]. The link thread starts it once its own ports
+/// exist: a peer that accepted our connection would otherwise wait for frames while we are
+/// still setting up, and call the link silent.
+pub struct Connector {
+    pub dialler: Dialler,
+    pub up: Sender<Box<dyn Conn>>,
+    pub lost: Receiver<String>,
+}
+
+impl Connector {
+    fn spawn(self) -> Result<std::thread::JoinHandle<()>, String> {
+        std::thread::Builder::new()
+            .name(format!("dial-{}", self.dialler.peer.name))
+            .spawn(move || self.dialler.connect_loop(self.up, self.lost))
+            .map_err(|e| format!("cannot start the connector thread: {e}"))
+    }
+}
+
+/// Everything the link thread of one peer needs.
+pub struct PeerLink {
+    pub me: String,
+    pub peer: String,
+    pub system: String,
+    pub prefix: String,
+    pub transport: Transport,
+    pub stop: Arc<AtomicBool>,
+    pub listings: Arc<Listings>,
+    /// What we send the peer, if anything.
+    pub outgoing: Option<(Direction, Arc<LinkStats>, Dialled)>,
+    /// What the peer sends us, if anything, and the links the listener accepted from it.
+    pub incoming: Option<(Direction, Arc<LinkStats>, Receiver<Accepted>)>,
+}
+
+impl PeerLink {
+    /// Runs until the stop flag is set. Port setup errors are returned at once through `ready`.
+    pub fn run(mut self, ready: Sender<Result<(), String>>) {
+        let made = (|| {
+            let node = self
+                .transport
+                .node(&format!("bridge-{}-{}", self.me, self.peer))
+                .map_err(|e| e.to_string())?;
+            let out = match &self.outgoing {
+                Some((dir, stats, _)) => Some(Outgoing::new(
+                    &node,
+                    dir,
+                    &self.prefix,
+                    &self.system,
+                    stats.clone(),
+                    self.listings.clone(),
+                )?),
+                None => None,
+            };
+            let inc = match &self.incoming {
+                Some((dir, stats, _)) => Some(Incoming::new(
+                    &node,
+                    dir,
+                    &self.prefix,
+                    &self.system,
+                    stats.clone(),
+                    self.listings.clone(),
+                )?),
+                None => None,
+            };
+            Ok::<_, String>((node, out, inc))
+        })();
+        let (_node, mut out, mut inc) = match made {
+            Ok(x) => x,
+            Err(e) => {
+                let _ = ready.send(Err(e));
+                return;
+            }
+        };
+        let connector = self
+            .outgoing
+            .as_mut()
+            .and_then(|(_, _, d)| d.connector.take());
+        let connector = match connector.map(Connector::spawn) {
+            Some(Err(e)) => {
+                let _ = ready.send(Err(e));
+                return;
+            }
+            Some(Ok(h)) => Some(h),
+            None => None,
+        };
+        let _ = ready.send(Ok(()));
+        let mut conn: Option<Box<dyn Conn>> = None;
+        let mut link: Option<Accepted> = None;
+        let mut last_traffic = 0;
+        let mut last_refresh = 0;
+        while !self.stop.load(Ordering::Relaxed) {
+            let now = mono_ns();
+            if now - last_refresh > REFRESH_NS {
+                last_refresh = now;
+                out.iter().for_each(Outgoing::refresh);
+                inc.iter().for_each(Incoming::refresh);
+            }
+            if let (Some((dir, _, d)), Some(o)) = (&self.outgoing, out.as_mut())
+                && let Ok(c) = d.up.try_recv()
+            {
+                tracing::info!(peer = %self.peer, "link to {} up: sending {} edge(s), {} blackboard(s)", self.peer, dir.edges.len(), dir.boards.len());
+                o.reset();
+                conn = Some(c);
+            }
+            if let (Some((_, _, links)), Some(i)) = (&self.incoming, inc.as_mut()) {
+                match links.try_recv() {
+                    Ok(a) => {
+                        // The peer may have reconnected before this side noticed the old link die.
+                        if link.is_some() {
+                            tracing::info!(peer = %self.peer, "link from {} replaced by a new connection from {}", self.peer, a.from);
+                        }
+                        i.accepted(&a);
+                        link = Some(a);
+                    }
+                    Err(TryRecvError::Empty | TryRecvError::Disconnected) => {}
+                }
+            }
+            let mut traffic = false;
+            if let (Some(o), Some(c)) = (out.as_mut(), conn.as_mut()) {
+                match o.step(&mut **c) {
+                    Ok(t) => traffic |= t,
+                    Err(why) => {
+                        conn = None;
+                        if let Some((_, _, d)) = &self.outgoing {
+                            let _ = d.lost.send(why);
+                        }
+                    }
+                }
+            }
+            if let (Some(i), Some(l)) = (inc.as_mut(), link.as_mut()) {
+                match i.step(l) {
+                    Ok(t) => traffic |= t,
+                    Err(why) => {
+                        link = None;
+                        let n = i.down();
+                        tracing::warn!(peer = %self.peer, "link from {} down: {why}; {n} edge(s) marked stale", self.peer);
+                    }
+                }
+            }
+            if traffic {
+                last_traffic = mono_ns();
+            }
+            if mono_ns() - last_traffic < HOT_NS {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(COLD_SLEEP);
+            }
+        }
+        if let Some(i) = inc.as_mut() {
+            i.down();
+        }
+        if let Some(h) = connector {
+            let _ = h.join();
+        }
+    }
+}

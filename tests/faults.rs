@@ -1,0 +1,609 @@
+//! Faults in the default robot system (config/robot-system.toml, run without its demonstration):
+//! parts killed with SIGKILL are noticed and restarted per policy, their consumers see stale
+//! inputs and fresh ones again after the restart, the robot part holds when the planning part is
+//! gone, repeated kills leave no shared memory behind, a stop from the dialog reaches the guard
+//! while the planning part is frozen, and out-of-range parameters are refused.
+//!
+//! Restarts of a killed config/demo.toml part and the stale report of its consumer are in
+//! `launch.rs`; the bridge's link loss and restart in `bridge.rs`; a module that errors or panics
+//! under each supervisor policy in `launch.rs` and the runtime's unit tests. These tests add the
+//! default system's five parts. Latencies are printed (`--nocapture`) for docs/reliability.md,
+//! never asserted: CI machines are too loaded for time limits.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
+
+/// The five parts and, for each, one input of another part fed only by it (the consumer whose
+/// stale flags show the producer is gone), with the input's stale timeout (three producer
+/// cycles, at least 10 ms: mca-config's default) and the consumer's cycle, within which it
+/// notices.
+const WATCH: [(&str, &str, &str, Duration, Duration); 5] = [
+    // tactile (1 kHz) -> language (100 Hz).
+    ("tactile", "recognizer.sensor_in", "", ms(10), ms(10)),
+    // language (100 Hz) -> robot (1 kHz): the tactile stop channel straight to the guard.
+    ("language", "guard.control_in", "tac_kind", ms(30), ms(1)),
+    // robot (1 kHz) -> planning (10 Hz): the skills' signals to the execution supervisor.
+    // (config/system/planning.toml gives both planning-robot edges `stale_after = "1s"`.)
+    ("robot", "supervisor.sensor_in", "", ms(1000), ms(100)),
+    // planning (10 Hz) -> robot (1 kHz): the supervisor's requests to the skills.
+    // (the request ring's first element: skills.control_in may also carry language's direct block)
+    ("planning", "skills.control_in", "x0_seq", ms(1000), ms(1)),
+    // dialog (10 Hz) -> robot (1 kHz): the dialog stop channel straight to the guard.
+    ("dialog", "guard.control_in", "dlg_kind", ms(300), ms(1)),
+];
+
+const fn ms(n: u64) -> Duration {
+    Duration::from_millis(n)
+}
+
+/// A copy of the default system whose top file has `policy` in place of each part's restart
+/// line (the included files are copied unchanged, so they are the current ones).
+fn system_copy(name: &str, policy: &str) -> (PathBuf, PathBuf) {
+    let dir = tempdir(name);
+    std::fs::create_dir_all(dir.join("system")).expect("temp dir");
+    let top = std::fs::read_to_string(root().join("config/robot-system.toml")).expect("config");
+    assert!(
+        top.contains("restart = \"on-failure\""),
+        "restart lines moved:\n{top}"
+    );
+    let top = top.replace("restart = \"on-failure\"", policy);
+    std::fs::write(dir.join("robot-system.toml"), top).expect("write");
+    for e in std::fs::read_dir(root().join("config/system"))
+        .expect("config/system")
+        .flatten()
+    {
+        std::fs::copy(e.path(), dir.join("system").join(e.file_name())).expect("copy");
+    }
+    (dir.join("robot-system.toml"), dir)
+}
+
+/// The admin client (in this process, so polls take microseconds, not a process start).
+fn admin(p: &str) -> mca_admin::Admin {
+    mca_admin::Admin::new(p).expect("admin client")
+}
+
+/// Running parts and their pids.
+fn running(a: &mca_admin::Admin) -> HashMap<String, u32> {
+    a.parts()
+        .into_iter()
+        .filter(|p| p.state == "running")
+        .map(|p| (p.name, p.pid))
+        .collect()
+}
+
+fn wait_all_running(a: &mca_admin::Admin, run: &Launch) -> HashMap<String, u32> {
+    let until = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < until {
+        let r = running(a);
+        if WATCH.iter().all(|w| r.contains_key(w.0)) {
+            return r;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    panic!("the default system did not come up:\n{}", run.text());
+}
+
+/// Stale flags of an input edge (or of one element), `None` while its part does not answer.
+fn stale(a: &mca_admin::Admin, edge: &str, element: &str) -> Option<bool> {
+    let path = mca_admin::Path::parse(edge).ok()?;
+    let v = a.values(&path).ok()?;
+    let name = path.edge.clone().unwrap_or_default();
+    let elems = v["edges"][&name].as_array()?.clone();
+    let flags: Vec<bool> = elems
+        .iter()
+        .filter(|e| element.is_empty() || e["name"] == element)
+        .filter_map(|e| e["stale"].as_bool())
+        .collect();
+    if flags.is_empty() {
+        return None;
+    }
+    // "Stale" means every watched element is: a producer feeds all of them.
+    Some(flags.iter().all(|s| *s))
+}
+
+/// Polls until `f` holds, returning how long it took (`None`: not within `limit`).
+fn until(limit: Duration, mut f: impl FnMut() -> bool) -> Option<Duration> {
+    let t0 = Instant::now();
+    while t0.elapsed() < limit {
+        if f() {
+            return Some(t0.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    None
+}
+
+fn count_lines(run: &Launch, needle: &str) -> usize {
+    run.text().lines().filter(|l| l.contains(needle)).count()
+}
+
+fn stop(run: Launch, dir: &Path) -> String {
+    kill(run.child.id() as i32, libc::SIGTERM);
+    let (_, out) = run.finish(Duration::from_secs(60));
+    let _ = std::fs::remove_dir_all(dir);
+    out
+}
+
+/// SIGKILL each part in turn: the launcher reports it at once and restarts it, the consumer's
+/// input goes stale and fresh again with the new process, and the set of shared-memory files
+/// is the same after all restarts as before (none left behind), and empty after the run.
+/// `MCA_FAULT_CYCLES` sets the number of kills (10 in CI; docs/reliability.md has a 100 run),
+/// `MCA_FAULT_BACKOFF` the first restart backoff (1500ms: longer than the slowest watched
+/// input's 1 s stale timeout, so the stale window cannot close before the restart).
+#[test]
+fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is_left() {
+    let cycles: usize = std::env::var("MCA_FAULT_CYCLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
+    let p = prefix("fault-kill");
+    // Enough restarts for the run; the launcher doubles the backoff at every restart of the
+    // same part, up to 10 s.
+    let backoff = std::env::var("MCA_FAULT_BACKOFF").unwrap_or_else(|_| "1500ms".into());
+    let short_backoff =
+        mca_config::parse_duration(&backoff).is_ok_and(|d| d < Duration::from_millis(1200));
+    let mut missed_windows = 0;
+    let policy = format!(
+        "restart = \"on-failure\"\nmax_restarts = {}\nbackoff = \"{backoff}\"",
+        cycles + 5
+    );
+    let (cfg, dir) = system_copy("fault-kill", &policy);
+    let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
+    let a = admin(&p);
+    let mut pids = wait_all_running(&a, &run);
+    // Let every consumer see its producers once.
+    for (part, edge, el, ..) in WATCH {
+        let fresh = until(Duration::from_secs(20), || {
+            stale(&a, edge, el) == Some(false)
+        });
+        assert!(
+            fresh.is_some(),
+            "{edge} ({part}) never fresh:\n{}",
+            run.text()
+        );
+    }
+    drop(a);
+    let shm_before = shm_classes(&p);
+    assert!(!shm_before.is_empty(), "no shared memory under prefix {p}?");
+    let a = admin(&p);
+    let mut timeline = Vec::new();
+    for i in 0..cycles {
+        let (part, edge, el, stale_after, consumer) = WATCH[i % WATCH.len()];
+        let ended = count_lines(&run, &format!("part {part} ended (signal 9)"));
+        let started = count_lines(&run, &format!("started part {part} (pid "));
+        let pid = pids[part];
+        let t0 = Instant::now();
+        kill(pid as i32, libc::SIGKILL);
+        // The launcher notices (it logs the end before it schedules the restart).
+        let seen = until(Duration::from_secs(10), || {
+            count_lines(&run, &format!("part {part} ended (signal 9)")) > ended
+        });
+        assert!(
+            seen.is_some(),
+            "kill {i} of {part} unnoticed:\n{}",
+            run.text()
+        );
+        let noticed = t0.elapsed();
+        // The consumer's input is stale before the new process publishes. With a backoff
+        // shorter than an admin round trip on a loaded machine the window can close unseen:
+        // then the restart counts as a missed window, which only a short backoff may have.
+        let st = until(Duration::from_secs(10), || {
+            stale(&a, edge, el) == Some(true)
+                || count_lines(&run, &format!("started part {part} (pid ")) > started
+        });
+        assert!(
+            st.is_some(),
+            "{edge} neither stale nor {part} restarted:\n{}",
+            run.text()
+        );
+        if stale(&a, edge, el) != Some(true)
+            && count_lines(&run, &format!("started part {part} (pid ")) > started
+        {
+            missed_windows += 1;
+            assert!(
+                short_backoff,
+                "{edge} not stale after killing {part}:\n{}",
+                run.text()
+            );
+        }
+        let stale_at = t0.elapsed();
+        let restarted = until(Duration::from_secs(30), || {
+            count_lines(&run, &format!("started part {part} (pid ")) > started
+        });
+        assert!(restarted.is_some(), "{part} not restarted:\n{}", run.text());
+        let restarted = t0.elapsed();
+        // Values resume: the consumer sees the restarted producer.
+        let fresh = until(Duration::from_secs(30), || {
+            stale(&a, edge, el) == Some(false)
+        });
+        assert!(
+            fresh.is_some(),
+            "{edge} stays stale after {part} restarted:\n{}",
+            run.text()
+        );
+        // Its admin service answers again, from a new process (a loaded part may miss one call).
+        let mut now = HashMap::new();
+        let back = until(Duration::from_secs(20), || {
+            now = running(&a);
+            now.get(part).is_some_and(|n| *n != pid) && now.len() == WATCH.len()
+        });
+        assert!(back.is_some(), "{part}: pid {pid} -> {:?}", now.get(part));
+        pids = now;
+        timeline.push((
+            part,
+            noticed,
+            stale_at,
+            stale_after + consumer,
+            restarted,
+            t0.elapsed(),
+        ));
+    }
+    drop(a);
+    // No kind of shared-memory file is more numerous than before the kills (a leak grows with
+    // every restart); connections come and go with the consumers, so compare after they settle.
+    let grown = |now: &HashMap<String, usize>| {
+        now.iter()
+            .filter(|(k, n)| **n > shm_before.get(*k).copied().unwrap_or(0))
+            .map(|(k, n)| format!("{k}: {n}"))
+            .collect::<Vec<_>>()
+    };
+    let settled = until(Duration::from_secs(10), || {
+        grown(&shm_classes(&p)).is_empty()
+    });
+    let after = shm_classes(&p);
+    let out = stop(run, &dir);
+    let f = |d: &Duration| d.as_secs_f64() * 1e3;
+    for (part, noticed, stale_at, bound, restarted, fresh) in &timeline {
+        println!(
+            "kill {part:<8}: noticed {:6.1} ms, consumer stale {:7.1} ms (timeout + one consumer cycle = {:5.0} ms), restarted {:7.1} ms, fresh again {:7.1} ms",
+            f(noticed),
+            f(stale_at),
+            f(bound),
+            f(restarted),
+            f(fresh)
+        );
+    }
+    let worst = |v: Vec<Duration>| v.into_iter().max().map_or(0.0, |d| f(&d));
+    println!(
+        "{cycles} kills ({missed_windows} stale windows closed before a poll): noticed within {:.1} ms, stale within {:.1} ms, fresh again within {:.1} ms (max); shm files by kind before {shm_before:?} after {after:?}",
+        worst(timeline.iter().map(|t| t.1).collect()),
+        worst(timeline.iter().map(|t| t.2).collect()),
+        worst(timeline.iter().map(|t| t.5).collect())
+    );
+    assert!(
+        settled.is_some(),
+        "shared memory grew over {cycles} restarts: {:?}",
+        grown(&after)
+    );
+    assert!(
+        shm_files(&p).is_empty(),
+        "left behind: {:?}\n{out}",
+        shm_files(&p)
+    );
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.contains("ended (signal 9)"))
+            .count(),
+        cycles,
+        "{out}"
+    );
+}
+
+/// Shared-memory files of a prefix counted by kind (the file name's extension: data segments,
+/// dynamic configs, connections, the global management file).
+fn shm_classes(p: &str) -> HashMap<String, usize> {
+    let mut m = HashMap::new();
+    for f in shm_files(p) {
+        let kind = f.rsplit('.').next().unwrap_or_default().to_string();
+        *m.entry(kind).or_insert(0) += 1;
+    }
+    m
+}
+
+/// With the planning part gone for good (restart = never), the robot part goes to its safe state:
+/// the skills see the supervisor's requests go stale and hold the arm, the guard passes the hold
+/// on, and the rest of the system keeps running.
+#[test]
+fn robot_holds_when_the_planning_part_is_gone() {
+    let p = prefix("fault-hold");
+    let (cfg, dir) = system_copy("fault-hold", "restart = \"never\"");
+    let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
+    let a = admin(&p);
+    let pids = wait_all_running(&a, &run);
+    let fresh = until(Duration::from_secs(20), || {
+        stale(&a, "skills.control_in", "x0_seq") == Some(false)
+    });
+    assert!(
+        fresh.is_some(),
+        "skills never saw the supervisor:\n{}",
+        run.text()
+    );
+    kill(pids["planning"] as i32, libc::SIGKILL);
+    let held = until(Duration::from_secs(10), || {
+        run.text().contains("supervisor requests went stale")
+    });
+    assert!(
+        held.is_some(),
+        "the skills did not abort into the safe state:\n{}",
+        run.text()
+    );
+    // The arm command the driver gets is a hold (mode 0), the robot part keeps cycling.
+    let mode = |edge: &str| {
+        let v = a
+            .values(&mca_admin::Path::parse(edge).expect("path"))
+            .ok()?;
+        v["edges"][edge.rsplit('.').next()?]
+            .as_array()?
+            .iter()
+            .find(|e| e["name"] == "mode")?["value"]
+            .as_f64()
+    };
+    assert_eq!(mode("sim.control_in"), Some(0.0), "{}", run.text());
+    let r = running(&a);
+    for part in ["tactile", "language", "robot", "dialog"] {
+        assert!(
+            r.contains_key(part),
+            "{part} went down with planning:\n{}",
+            run.text()
+        );
+    }
+    drop(a);
+    let out = stop(run, &dir);
+    assert!(out.contains("part planning ended (signal 9)"), "{out}");
+    assert!(
+        !out.contains("restarting planning"),
+        "restart = never:\n{out}"
+    );
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+fn guard_out(a: &mca_admin::Admin) -> Option<HashMap<String, f64>> {
+    let v = a
+        .values(&mca_admin::Path::parse("guard.sensor_out").ok()?)
+        .ok()?;
+    Some(
+        v["edges"]["sensor_out"]
+            .as_array()?
+            .iter()
+            .filter_map(|e| Some((e["name"].as_str()?.to_string(), e["value"].as_f64()?)))
+            .collect(),
+    )
+}
+
+/// The largest joint speed the driver reports (rad/s).
+fn arm_speed(a: &mca_admin::Admin) -> Option<f64> {
+    let v = a
+        .values(&mca_admin::Path::parse("sim.sensor_out").ok()?)
+        .ok()?;
+    v["edges"]["sensor_out"]
+        .as_array()?
+        .iter()
+        .filter(|e| e["name"].as_str().is_some_and(|n| n.starts_with("dq")))
+        .filter_map(|e| e["value"].as_f64())
+        .map(f64::abs)
+        .reduce(f64::max)
+}
+
+/// 'stop' said while the arm moves and the planning part is frozen (SIGSTOP: it neither cycles
+/// nor answers) still stops the robot: the dialog part talks to the guard directly, which
+/// latches the stop and holds the arm; the guard's own count of robot cycles from the stop to
+/// the arm at rest (`halt_cycles`) is at most two. The utterance goes through the admin client's
+/// request, the call `mca say` makes (without a process start); `mca say stop` itself follows.
+#[test]
+fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() {
+    let p = prefix("fault-stop");
+    let (cfg, dir) = system_copy("fault-stop", "restart = \"on-failure\"");
+    // The skills hold the arm once the frozen supervisor's requests go stale (1 s): give that
+    // edge 20 s here, so the guard's direct stop is all that can halt the arm in this test.
+    let planning = dir.join("system/planning.toml");
+    let text = std::fs::read_to_string(&planning).expect("planning.toml");
+    let edge = "from = \"supervisor.control_out\"\nto = \"skills.control_in\"\n";
+    assert!(
+        text.contains(edge),
+        "the supervisor -> skills edge moved:\n{text}"
+    );
+    // Drop the edge's own stale_after (if any) and put ours in its place.
+    let text: String = text
+        .split("[[edges]]")
+        .map(|block| {
+            if block.contains(edge) {
+                let kept: Vec<&str> = block
+                    .lines()
+                    .filter(|l| !l.trim_start().starts_with("stale_after"))
+                    .collect();
+                format!("{}\nstale_after = \"20s\"\n\n", kept.join("\n").trim_end())
+            } else {
+                block.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("[[edges]]");
+    std::fs::write(&planning, text).expect("write");
+    let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
+    let a = admin(&p);
+    let pids = wait_all_running(&a, &run);
+    let before = until(Duration::from_secs(20), || {
+        guard_out(&a).is_some() && stale(&a, "guard.control_in", "dlg_kind") == Some(false)
+    });
+    assert!(
+        before.is_some(),
+        "guard never saw the dialog:\n{}",
+        run.text()
+    );
+    let said = mca()
+        .args(["say", "bring me the plate", "--prefix", &p])
+        .output()
+        .expect("mca say");
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
+    );
+    let moving = until(Duration::from_secs(30), || {
+        arm_speed(&a).is_some_and(|v| v > 0.05)
+    });
+    assert!(moving.is_some(), "the arm never moved:\n{}", run.text());
+    let stops0 = guard_out(&a).expect("guard")["stops"];
+    // The client learns where modules live from every part's graph, once: before the freeze,
+    // or its first request would wait out the frozen part's admin timeout.
+    a.part_of("dialog").expect("dialog module");
+    let planning = pids["planning"] as i32;
+    kill(planning, libc::SIGSTOP);
+    let t0 = Instant::now();
+    let answer = a.request("dialog", "stop");
+    let answered = t0.elapsed();
+    let latched = until(Duration::from_secs(10), || {
+        guard_out(&a).is_some_and(|g| g["stopped"] == 1.0 && g["stops"] > stops0)
+    });
+    let stale_before = run.text().contains("supervisor requests went stale");
+    let frozen_for = t0.elapsed();
+    let at_rest = until(Duration::from_secs(5), || {
+        guard_out(&a).is_some_and(|g| g["halt_cycles"] > 0.0)
+    });
+    let g = guard_out(&a);
+    let speed = arm_speed(&a);
+    kill(planning, libc::SIGCONT);
+    assert!(answer.is_ok(), "dialog refused 'stop': {answer:?}");
+    assert!(
+        latched.is_some(),
+        "the guard did not stop: {g:?}\n{}",
+        run.text()
+    );
+    assert!(at_rest.is_some(), "the arm did not come to rest: {g:?}");
+    let g = g.expect("guard");
+    println!(
+        "stop with planning frozen: dialog answered in {:.1} ms, guard latched {:.1} ms later (planning frozen {:.1} ms by then), halt_cycles {}, arm speed after {speed:?} rad/s",
+        answered.as_secs_f64() * 1e3,
+        latched.map_or(0.0, |d| d.as_secs_f64() * 1e3),
+        frozen_for.as_secs_f64() * 1e3,
+        g["halt_cycles"]
+    );
+    assert!(
+        !stale_before,
+        "the stop came after the skills' stale hold: the guard's part is not what stopped the arm"
+    );
+    assert!(g["halt_cycles"] <= 2.0, "{g:?}");
+    // Planning resumes without a restart: it was frozen, not dead.
+    let resumed = until(Duration::from_secs(20), || {
+        stale(&a, "skills.control_in", "x0_seq") == Some(false)
+    });
+    assert!(
+        resumed.is_some(),
+        "planning did not resume:\n{}",
+        run.text()
+    );
+    // The CLI's 'stop' reaches the guard too (a second stop while stopped counts again).
+    let stops1 = guard_out(&a).expect("guard")["stops"];
+    let said = mca()
+        .args(["say", "stop", "--prefix", &p])
+        .output()
+        .expect("mca say");
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
+    );
+    let counted = until(Duration::from_secs(10), || {
+        guard_out(&a).is_some_and(|g| g["stops"] > stops1)
+    });
+    assert!(counted.is_some(), "mca say stop did not reach the guard");
+    drop(a);
+    let out = stop(run, &dir);
+    assert!(!out.contains("part planning ended"), "{out}");
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+/// Parameters set out of range, of the wrong type, non-finite, startup-only or unknown are
+/// refused on every module of the default system, and the module keeps its value. The bulk goes
+/// through the admin client (the call `mca admin set` makes); a few cases through the CLI itself.
+#[test]
+fn admin_set_refuses_out_of_range_parameters_of_the_default_system() {
+    let p = prefix("fault-set");
+    let (cfg, dir) = system_copy("fault-set", "restart = \"on-failure\"");
+    let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
+    let a = admin(&p);
+    wait_all_running(&a, &run);
+    let graph = a.graph().expect("graph").0;
+    let modules: Vec<String> = graph["modules"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|m| m["name"].as_str().map(str::to_string))
+        .collect();
+    assert!(modules.len() >= 10, "{graph}");
+    // A loaded part may miss one admin deadline: ask again rather than fail.
+    let params = |m: &str| {
+        (0..5)
+            .find_map(|_| a.params(m).ok())
+            .unwrap_or_else(|| panic!("{m}: no parameters"))
+    };
+    let (mut tried, mut cli_case) = (0, None);
+    for m in &modules {
+        for prm in params(m)["params"].as_array().cloned().unwrap_or_default() {
+            let Some(name) = prm["name"].as_str() else {
+                continue;
+            };
+            let value = prm["value"].clone();
+            let mut bad: Vec<String> = Vec::new();
+            if prm["runtime"] == false {
+                // Startup-only: no value at all is taken while running.
+                bad.push(value.to_string().trim_matches('"').to_string());
+            } else if value.is_number() {
+                bad.extend(["NaN", "inf", "-inf", "abc", ""].map(String::from));
+                if value.is_i64() || value.is_u64() {
+                    bad.push("1.5".into());
+                }
+                if let Some(lo) = prm["min"].as_f64() {
+                    bad.push(format!("{}", lo - 1.0_f64.max(lo.abs())));
+                }
+                if let Some(hi) = prm["max"].as_f64() {
+                    bad.push(format!("{}", hi + 1.0_f64.max(hi.abs())));
+                }
+            } else if value.is_boolean() {
+                bad.extend(["maybe", "2", ""].map(String::from));
+            }
+            for v in &bad {
+                tried += 1;
+                match a.set(m, name, v) {
+                    Ok(now) => panic!("{m}.{name} = '{v}' accepted ({prm}): now {now}"),
+                    Err(e) => assert!(!e.to_string().is_empty(), "{m}.{name} = '{v}'"),
+                }
+                if cli_case.is_none() && prm["max"].is_number() && prm["runtime"] == true {
+                    cli_case = Some((format!("{m}.{name}"), bad.clone()));
+                }
+            }
+            let now = params(m);
+            let same = now["params"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .find(|x| x["name"] == name)
+                .map(|x| x["value"].clone());
+            assert_eq!(same, Some(value), "{m}.{name} changed by refused sets");
+        }
+        tried += 1;
+        assert!(
+            a.set(m, "no_such_param", "1").is_err(),
+            "{m}.no_such_param accepted"
+        );
+    }
+    // The CLI says why, names the parameter and fails.
+    let (path, values) = cli_case.expect("a runtime parameter with a range");
+    for v in values {
+        let o = mca()
+            .args(["admin", "--prefix", &p, "set", "--", &path, &v])
+            .output()
+            .expect("mca admin set");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{path} = '{v}' accepted");
+        let name = path.rsplit('.').next().unwrap_or_default();
+        assert!(err.contains(name), "{path} = '{v}': unclear error '{err}'");
+        println!("mca admin set {path} '{v}': {}", err.trim());
+    }
+    println!("{tried} bad sets refused over {} modules", modules.len());
+    drop(a);
+    stop(run, &dir);
+}
