@@ -587,7 +587,9 @@ impl Module for HumanSim {
             .noise
             .map_or((0.0, 0.0), |n| (n.person_sigma_m, n.hand_sigma_m));
         let out = &mut io.sensor_out;
-        out.set(0, noisy(p.person_distance.unwrap_or(0.0), ps));
+        // 0 means nobody is there: tracker noise must not make a person appear 3 cm away.
+        let d = p.person_distance.unwrap_or(0.0);
+        out.set(0, if d > 0.0 { noisy(d, ps) } else { 0.0 });
         // Untracked pairs are reported 10 m apart: edges carry finite numbers.
         let far = |v: f64| if v.is_finite() { v } else { 10.0 };
         out.set(1, noisy(far(p.hand_object[0][0]), hs));
@@ -813,6 +815,13 @@ mod tests {
             sim.request("status")?
                 .starts_with("live mode: person 0.90 m")
         );
+        // With tracker noise, nobody stays nobody (a noisy 0 would be a person 3 cm away).
+        p.set("noise", mca_core::ParamValue::Bool(true))?;
+        let mut noisy = r.build("proactive.human_sim", &p)?;
+        for n in 0..50 {
+            step(&mut noisy, n, &mut out)?;
+            assert_eq!(out[0], 0.0, "cycle {n}");
+        }
         Ok(())
     }
 }
