@@ -533,3 +533,46 @@ fn the_cup_mission_by_voice() {
     }
     assert_eq!(sys.robot.state().held.map(|k| k.name()), Some("cup"));
 }
+
+/// The serving scenario's robot side: with the pot fetched, pour, then put the pot on the plate.
+#[test]
+fn the_pot_is_poured_and_placed_on_the_plate() {
+    use mca_robot::driver::RobotDriver;
+    let mut sys = system();
+    for (done, (task, words)) in [
+        (None, "bring me the pot"),
+        (Some("serve_water"), ""),
+        (Some("place_pot"), ""),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        match task {
+            None => {
+                sys.say(words);
+            }
+            Some(t) => sys.command(
+                MmiSource::Tactile,
+                MmiAction::Task {
+                    task: id(t),
+                    params: [0.0; 3],
+                },
+            ),
+        }
+        let ok = sys.run_until(40.0, |s| {
+            s.reports()
+                .filter(|r| matches!(r, Report::Done { .. }))
+                .count()
+                > done
+                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
+        });
+        let failures: Vec<String> = sys
+            .reports()
+            .filter(|r| matches!(r, Report::Exception { .. }))
+            .map(|r| format!("{r:?}"))
+            .collect();
+        assert!(ok && failures.is_empty(), "{task:?} {words}: {failures:?}");
+        sys.run_for(0.3);
+    }
+    assert_eq!(sys.robot.state().held, None, "the pot is on the plate");
+}

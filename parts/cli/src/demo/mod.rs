@@ -321,12 +321,17 @@ impl<'a> Director<'a> {
         }
         if let (Some(c), Some(start)) = (&step.until, until_start) {
             let began = Instant::now();
-            let v = self.wait_for(c, start)?;
-            self.show(&format!(
-                "  ok: {} ({v}) after {:.1} s",
-                c.describe(),
-                began.elapsed().as_secs_f64()
-            ));
+            match self.wait_for(c, start) {
+                Ok(v) => self.show(&format!(
+                    "  ok: {} ({v}) after {:.1} s",
+                    c.describe(),
+                    began.elapsed().as_secs_f64()
+                )),
+                Err(e) if c.optional && !self.stop.load(Ordering::Relaxed) => {
+                    self.show(&format!("  did not happen: {e}; the demonstration goes on"))
+                }
+                Err(e) => return Err(e),
+            }
         }
         if let Some(st) = &step.steer {
             let began = Instant::now();

@@ -114,6 +114,11 @@ pub struct Cond {
     pub tol: f64,
     /// Seconds `until` waits before the step fails (default 30).
     pub timeout: Option<f64>,
+    /// `until` only: something the demonstration waits for but does not need (what the robot
+    /// decides on its own); when it does not happen in time the display says so and the
+    /// script goes on. Checks are never optional.
+    #[serde(default)]
+    pub optional: bool,
 }
 
 fn default_tol() -> f64 {
