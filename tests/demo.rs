@@ -252,7 +252,18 @@ fn the_planning_part_moves_to_a_second_host_by_config_alone() {
         robot.text(),
         plan.text()
     );
-    assert!(show(&pb, "planner.sensor_out.finished") >= Some(1.0));
+    // The pot is in the hand when the grasp closes; the fetch ends after the lift and the move
+    // to the hand-over pose, and the planner on the other host hears of it through the bridge.
+    let until = std::time::Instant::now() + Duration::from_secs(40);
+    let mut finished = None;
+    while std::time::Instant::now() < until {
+        finished = show(&pb, "planner.sensor_out.finished");
+        if finished >= Some(1.0) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    assert!(finished >= Some(1.0), "planning:\n{}", plan.text());
     crate::util::kill(robot.child.id() as i32, libc::SIGTERM);
     crate::util::kill(plan.child.id() as i32, libc::SIGTERM);
     let (code_a, _) = robot.finish(Duration::from_secs(150));
