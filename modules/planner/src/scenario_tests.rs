@@ -412,6 +412,27 @@ fn both_missions_complete() {
     }
 }
 
+/// Tasks done so far.
+fn dones(sys: &System) -> usize {
+    sys.reports()
+        .filter(|r| matches!(r, Report::Done { .. }))
+        .count()
+}
+
+/// Runs until more than `before` tasks are done or one raised an exception (at most `limit`
+/// simulated seconds): whether that happened, and every exception reported so far.
+fn run_past(sys: &mut System, limit: f64, before: usize) -> (bool, Vec<String>) {
+    let ok = sys.run_until(limit, |s| {
+        dones(s) > before || s.reports().any(|r| matches!(r, Report::Exception { .. }))
+    });
+    let failures = sys
+        .reports()
+        .filter(|r| matches!(r, Report::Exception { .. }))
+        .map(|r| format!("{r:?}"))
+        .collect();
+    (ok, failures)
+}
+
 /// The default robot system's demonstration fetches the pot for the serving scenario, and the
 /// dialog manager offers every object: each must be reachable where the kitchen puts it.
 #[test]
@@ -420,15 +441,7 @@ fn every_object_of_the_kitchen_can_be_fetched() {
     for object in ["cup", "plate", "pot", "bottle"] {
         let mut sys = system();
         sys.say(&format!("bring me the {object}"));
-        let done = sys.run_until(60.0, |s| {
-            s.reports().any(|r| matches!(r, Report::Done { .. }))
-                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
-        });
-        let failures: Vec<String> = sys
-            .reports()
-            .filter(|r| matches!(r, Report::Exception { .. }))
-            .map(|r| format!("{r:?}"))
-            .collect();
+        let (done, failures) = run_past(&mut sys, 60.0, 0);
         assert!(done && failures.is_empty(), "{object}: {failures:?}");
         let held = sys.robot.state().held.map(|k| k.name());
         assert_eq!(held, Some(object), "{object} not in the hand");
@@ -446,17 +459,9 @@ fn the_pot_can_be_fetched_after_a_stopped_fetch_and_home() {
         sys.say("stop");
         sys.run_for(1.0);
         sys.say("go home");
-        assert!(sys.run_until(30.0, |s| {
-            s.reports().any(|r| matches!(r, Report::Done { .. }))
-        }));
+        assert!(sys.run_until(30.0, |s| dones(s) > 0));
         sys.say("bring me the pot");
-        sys.run_until(60.0, |s| {
-            s.reports()
-                .filter(|r| matches!(r, Report::Done { .. }))
-                .count()
-                >= 2
-                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
-        });
+        run_past(&mut sys, 60.0, 1);
         let held = sys.robot.state().held.map(|k| k.name());
         assert_eq!(
             held,
@@ -479,10 +484,7 @@ fn the_cup_mission_by_voice() {
         ("gesture_prismatic5", [10.0, 0.0, 0.0]),
         ("home", [0.0; 3]),
     ] {
-        let before = sys
-            .reports()
-            .filter(|r| matches!(r, Report::Done { .. }))
-            .count();
+        let before = dones(&sys);
         sys.command(
             MmiSource::Tactile,
             MmiAction::Task {
@@ -490,14 +492,7 @@ fn the_cup_mission_by_voice() {
                 params: p,
             },
         );
-        assert!(
-            sys.run_until(30.0, |s| s
-                .reports()
-                .filter(|r| matches!(r, Report::Done { .. }))
-                .count()
-                > before),
-            "{task}"
-        );
+        assert!(sys.run_until(30.0, |s| dones(s) > before), "{task}");
         sys.run_for(0.3);
     }
     for words in [
@@ -511,23 +506,9 @@ fn the_cup_mission_by_voice() {
         "grasp it from the top",
         "move up 10 cm",
     ] {
-        let before = sys
-            .reports()
-            .filter(|r| matches!(r, Report::Done { .. }))
-            .count();
+        let before = dones(&sys);
         sys.say(words);
-        let ok = sys.run_until(30.0, |s| {
-            s.reports()
-                .filter(|r| matches!(r, Report::Done { .. }))
-                .count()
-                > before
-                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
-        });
-        let failures: Vec<String> = sys
-            .reports()
-            .filter(|r| matches!(r, Report::Exception { .. }))
-            .map(|r| format!("{r:?}"))
-            .collect();
+        let (ok, failures) = run_past(&mut sys, 30.0, before);
         assert!(ok && failures.is_empty(), "{words}: {failures:?}");
         sys.run_for(0.3);
     }
@@ -559,18 +540,7 @@ fn the_pot_is_poured_and_placed_on_the_plate() {
                 },
             ),
         }
-        let ok = sys.run_until(40.0, |s| {
-            s.reports()
-                .filter(|r| matches!(r, Report::Done { .. }))
-                .count()
-                > done
-                || s.reports().any(|r| matches!(r, Report::Exception { .. }))
-        });
-        let failures: Vec<String> = sys
-            .reports()
-            .filter(|r| matches!(r, Report::Exception { .. }))
-            .map(|r| format!("{r:?}"))
-            .collect();
+        let (ok, failures) = run_past(&mut sys, 40.0, done);
         assert!(ok && failures.is_empty(), "{task:?} {words}: {failures:?}");
         sys.run_for(0.3);
     }

@@ -32,7 +32,7 @@ pub const NAMES: Names = Names {
 
 pub fn run(prefix: &str, parts: &[String], stop: &AtomicBool) -> anyhow::Result<()> {
     let admin = Admin::new(prefix)?;
-    wait_ready(&admin, parts, stop)?;
+    super::wait_ready(&admin, parts, stop, Duration::from_secs(30))?;
     println!("interactive: the system runs. Type to the robot; `:help` lists the commands.");
     // The terminal is read on its own thread, so this one can also show what the robot says
     // on its own (questions, exceptions) while the user has not typed anything.
@@ -173,21 +173,4 @@ fn status(admin: &Admin) -> String {
         get("sim.sensor_out.z"),
         get("sim.sensor_out.held"),
     )
-}
-
-fn wait_ready(admin: &Admin, parts: &[String], stop: &AtomicBool) -> anyhow::Result<()> {
-    for _ in 0..300 {
-        let live = admin.parts();
-        if parts
-            .iter()
-            .all(|p| live.iter().any(|l| &l.name == p && l.state == "running"))
-        {
-            return Ok(());
-        }
-        if stop.load(Ordering::Relaxed) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    anyhow::bail!("the system's parts did not all start")
 }

@@ -152,29 +152,7 @@ impl<'a> Director<'a> {
 
     /// Waits until every part of the system answers.
     pub fn wait_ready(&mut self, parts: &[String], timeout: Duration) -> anyhow::Result<()> {
-        let until = Instant::now() + timeout;
-        loop {
-            let live = self.admin.parts();
-            let missing: Vec<&String> = parts
-                .iter()
-                .filter(|p| !live.iter().any(|l| &l.name == *p && l.state == "running"))
-                .collect();
-            if missing.is_empty() {
-                return Ok(());
-            }
-            if Instant::now() > until || self.stop.load(Ordering::Relaxed) {
-                anyhow::bail!(
-                    "parts not running after {} s: {}",
-                    timeout.as_secs(),
-                    missing
-                        .iter()
-                        .map(|s| s.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        wait_ready(&self.admin, parts, self.stop, timeout)
     }
 
     fn wait_for(&mut self, c: &Cond, start: f64) -> Result<f64, String> {
@@ -364,6 +342,35 @@ impl<'a> Director<'a> {
             });
         }
         Ok(())
+    }
+}
+
+/// Waits until every part of the system answers its admin service (or the user stops the run).
+pub fn wait_ready(
+    admin: &Admin,
+    parts: &[String],
+    stop: &AtomicBool,
+    timeout: Duration,
+) -> anyhow::Result<()> {
+    let until = Instant::now() + timeout;
+    loop {
+        let live = admin.parts();
+        let missing: Vec<&str> = parts
+            .iter()
+            .filter(|p| !live.iter().any(|l| &l.name == *p && l.state == "running"))
+            .map(String::as_str)
+            .collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
+        if Instant::now() > until || stop.load(Ordering::Relaxed) {
+            anyhow::bail!(
+                "parts not running after {} s: {}",
+                timeout.as_secs(),
+                missing.join(", ")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
     }
 }
 
