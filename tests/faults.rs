@@ -447,9 +447,6 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
     });
     assert!(moving.is_some(), "the arm never moved:\n{}", run.text());
     let stops0 = guard_out(&a).expect("guard")["stops"];
-    // The client learns where modules live from every part's graph, once: before the freeze,
-    // or its first request would wait out the frozen part's admin timeout.
-    a.part_of("dialog").expect("dialog module");
     let planning = pids["planning"] as i32;
     kill(planning, libc::SIGSTOP);
     let t0 = Instant::now();
@@ -467,6 +464,12 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
     let speed = arm_speed(&a);
     kill(planning, libc::SIGCONT);
     assert!(answer.is_ok(), "dialog refused 'stop': {answer:?}");
+    // The client has not asked where 'dialog' lives yet: it asks every part at once, so the
+    // frozen one must not make it wait out its 1.5 s admin timeout.
+    assert!(
+        answered < Duration::from_millis(1200),
+        "'stop' waited {answered:?} for the frozen part"
+    );
     assert!(
         latched.is_some(),
         "the guard did not stop: {g:?}\n{}",
@@ -606,4 +609,125 @@ fn admin_set_refuses_out_of_range_parameters_of_the_default_system() {
     println!("{tried} bad sets refused over {} modules", modules.len());
     drop(a);
     stop(run, &dir);
+}
+
+/// Sets the instant its sensor input first turns stale after having been fresh.
+struct StaleProbe;
+
+static PROBE_FRESH: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static PROBE_STALE_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+impl mca_core::Module for StaleProbe {
+    fn interface(&self) -> mca_core::Interface {
+        mca_core::Interface::new().sensor_in(mca_core::EdgeSpec::indexed("d", 1))
+    }
+
+    fn sense(
+        &mut self,
+        _c: &mca_core::Cycle,
+        io: &mut mca_core::SenseIo<'_>,
+    ) -> Result<(), mca_core::ModuleError> {
+        use std::sync::atomic::Ordering::SeqCst;
+        if !io.sensor_in.is_stale(0) {
+            PROBE_FRESH.store(true, SeqCst);
+        } else if PROBE_FRESH.load(SeqCst) && PROBE_STALE_NS.load(SeqCst) == 0 {
+            PROBE_STALE_NS.store(mca_runtime::clock::mono_ns(), SeqCst);
+        }
+        Ok(())
+    }
+}
+
+/// The issue's bound: a killed part's consumers report stale inputs within three of its cycles.
+/// The edge's timeout is 10 s, so only the runtime's check of the producing process (after three
+/// producer cycles without an update) can make the input stale before that; the test asserts
+/// that mechanism and prints the latency.
+#[test]
+fn a_killed_producers_input_is_stale_within_three_of_its_cycles() {
+    use std::sync::atomic::Ordering::SeqCst;
+    let p = prefix("gone");
+    let dir = tempdir("gone");
+    let config = |consumer: &str| {
+        format!(
+            r#"[system]
+name = "gone"
+[parts.prod.threads.main]
+cycle = "1ms"
+[parts.cons.threads.main]
+cycle = "1ms"
+[modules.src]
+type = "bench.echo"
+part = "prod"
+[modules.probe]
+type = "{consumer}"
+part = "cons"
+[[edges]]
+from = "src.sensor_out"
+to = "probe.sensor_in"
+stale_after = "10s"
+"#
+        )
+    };
+    // The producer's process loads the config with a consumer the mca binary knows; this test
+    // runs the consumer in-process with its probe under the same module name and service.
+    let path = dir.join("gone.toml");
+    std::fs::write(&path, config("bench.ping")).expect("config written");
+    let mut producer = mca()
+        .arg("part")
+        .arg(&path)
+        .arg("prod")
+        .args(["--prefix", &p])
+        .env("MCA_LOG", "warn")
+        .spawn()
+        .expect("producer part starts");
+    let mut reg = mca_core::Registry::new();
+    mca_demo_modules::register(&mut reg).expect("demo modules");
+    reg.register(mca_core::ModuleDescriptor {
+        type_name: "test.stale_probe",
+        doc: "records when its input turns stale",
+        params: vec![],
+        build: |_| Ok(Box::new(StaleProbe)),
+    })
+    .expect("probe registers");
+    let sys = mca_config::load_str("gone.toml", &config("test.stale_probe"), &reg)
+        .expect("consumer config");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let opts = mca_runtime::RunOptions {
+        prefix: p.clone(),
+        stop: stop.clone(),
+        duration: None,
+    };
+    let consumer = std::thread::spawn(move || {
+        mca_runtime::run_part(&sys, "cons", &reg, &opts, |_| {}).map(|_| ())
+    });
+    let t0 = Instant::now();
+    while !PROBE_FRESH.load(SeqCst) && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let fresh = PROBE_FRESH.load(SeqCst);
+    std::thread::sleep(Duration::from_millis(300));
+    let killed_ns = mca_runtime::clock::mono_ns();
+    kill(producer.id() as i32, libc::SIGKILL);
+    let t1 = Instant::now();
+    while PROBE_STALE_NS.load(SeqCst) == 0 && t1.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let stale_ns = PROBE_STALE_NS.load(SeqCst);
+    // Reap only now: a zombie producer must already count as gone.
+    let _ = producer.wait();
+    stop.store(true, SeqCst);
+    let ran = consumer.join().expect("consumer thread");
+    let _ = std::fs::remove_dir_all(&dir);
+    mca_runtime::Transport::new(&p)
+        .expect("transport")
+        .remove_idle_leftovers();
+    assert!(fresh, "the consumer never saw the producer's values");
+    assert!(ran.is_ok(), "consumer part failed: {:?}", ran.err());
+    assert!(
+        stale_ns != 0,
+        "the input was not stale 5 s after the producer was killed (timeout 10 s): the gone check did not work"
+    );
+    println!(
+        "killed 1 kHz producer: its consumer's input stale {:.2} ms after SIGKILL (three producer cycles = 3 ms, plus one consumer cycle)",
+        (stale_ns - killed_ns) as f64 / 1e6
+    );
 }

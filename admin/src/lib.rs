@@ -168,16 +168,59 @@ impl Admin {
         Err(last)
     }
 
+    /// Names of the parts whose admin node is alive (no call to any of them).
+    fn alive_part_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self
+            .transport
+            .alive_nodes()
+            .into_iter()
+            .filter_map(|(_, name)| name.strip_suffix("/admin").map(str::to_string))
+            .collect();
+        names.sort();
+        names.dedup();
+        names
+    }
+
+    /// The configured graph from whichever live part answers first, asking all at once, and the
+    /// names of the live parts: a frozen part must not delay a 'stop' sent to another.
+    fn quick_graph(&self) -> Result<(Value, Vec<String>), AdminError> {
+        let names = self.alive_part_names();
+        if names.is_empty() {
+            return Err(AdminError::NotFound(format!(
+                "no running parts under prefix '{}'",
+                self.transport.prefix()
+            )));
+        }
+        let bytes =
+            serde_json::to_vec(&AdminRequest::Graph).map_err(|e| AdminError::BadAnswer {
+                part: "*".into(),
+                detail: e.to_string(),
+            })?;
+        let (part, answer) = self.client.call_first(&names, &bytes, self.timeout)?;
+        let resp: AdminResponse =
+            serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
+                part: part.clone(),
+                detail: e.to_string(),
+            })?;
+        if resp.ok {
+            Ok((resp.data, names))
+        } else {
+            Err(AdminError::Refused(resp.error.unwrap_or_default()))
+        }
+    }
+
     /// The part running a module, suggesting near names when none does.
     pub fn part_of(&self, module: &str) -> Result<String, AdminError> {
         if let Some(p) = self.placed.borrow().get(module) {
             return Ok(p.clone());
         }
-        let (graph, parts) = self.graph()?;
+        let (graph, alive) = self.quick_graph()?;
         let modules = graph["modules"].as_array().cloned().unwrap_or_default();
         if let Some(m) = modules.iter().find(|m| m["name"] == module) {
             let part = m["part"].as_str().unwrap_or_default().to_string();
-            if !parts.iter().any(|p| p.name == part && p.state == "running") {
+            // Whether that part answers shows in the call that follows; here only whether it
+            // runs at all, so a missing part gets a clear message instead of a timeout.
+            if !alive.contains(&part) {
                 return Err(AdminError::NotFound(format!(
                     "module '{module}' belongs to part '{part}', which is not running"
                 )));
@@ -296,7 +339,7 @@ impl Admin {
 
     /// Modules of a type in the running system (e.g. the dialog manager).
     pub fn modules_of_type(&self, type_name: &str) -> Result<Vec<String>, AdminError> {
-        let (graph, _) = self.graph()?;
+        let (graph, _) = self.quick_graph()?;
         Ok(graph["modules"]
             .as_array()
             .map(|ms| {

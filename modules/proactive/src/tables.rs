@@ -181,7 +181,15 @@ impl Tables {
             file: file.to_string(),
             line: e
                 .span()
-                .map(|s| src[..s.start.min(src.len())].lines().count().max(1)),
+                // Newlines before the error, plus one: `lines().count()` is one short when the
+                // error starts a line.
+                .map(|s| {
+                    src.as_bytes()[..s.start.min(src.len())]
+                        .iter()
+                        .filter(|&&b| b == b'\n')
+                        .count()
+                        + 1
+                }),
             message: e.message().to_string(),
         })?;
         let err = |key: &str, message: String| TablesError {
@@ -422,6 +430,18 @@ mod tests {
             src.lines().nth(line - 1).map(|l| l.starts_with("risk")),
             Some(true)
         );
+    }
+
+    #[test]
+    fn a_toml_error_at_the_start_of_a_line_names_that_line() {
+        // The unknown key starts line 3; the count must not come out one short.
+        let src = "intentions = [\"a\", \"b\"]\nactions = [\"x\"]\nbogus = 1\n";
+        let e = Tables::parse(src, "t.toml")
+            .err()
+            .map(|e| (e.line, e.message));
+        let (line, message) = e.unwrap_or_default();
+        assert_eq!(line, Some(3), "{message}");
+        assert!(message.contains("bogus"), "{message}");
     }
 
     #[test]

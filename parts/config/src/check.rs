@@ -872,6 +872,7 @@ fn check_edge(
             .period();
         let stale_after = stale_override
             .unwrap_or_else(|| period.map_or(STALE_UNTIMED, |p| (p * STALE_CYCLES).max(STALE_MIN)));
+        let gone_after = period.map_or(stale_after, |p| (p * STALE_CYCLES).min(stale_after));
         sys.connections.push(Connection {
             from_module: fm,
             from_kind: fk,
@@ -880,6 +881,7 @@ fn check_edge(
             pairs,
             delay: e.delay,
             stale_after,
+            gone_after,
             text: text.clone(),
             loc: from_loc.clone(),
         });

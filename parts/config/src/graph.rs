@@ -217,7 +217,12 @@ pub struct Connection {
     /// (output element, input element) pairs.
     pub pairs: Vec<(usize, usize)>,
     pub delay: bool,
+    /// No update for this long: the input is stale (the producer is late or gone).
     pub stale_after: Duration,
+    /// No update for this long and the producing process has exited: stale already. Three
+    /// producer cycles (at most `stale_after`), so a killed part is noticed at once without
+    /// making a merely late producer's input flap.
+    pub gone_after: Duration,
     /// As written in the config, for messages and graphs.
     pub text: String,
     pub loc: Loc,

@@ -49,6 +49,9 @@ fn a_valid_system_resolves_edges_and_orders() {
     assert_eq!(sys.connections[0].stale_after.as_millis(), 10);
     // The controller runs at 10 ms: three cycles.
     assert_eq!(sys.connections[1].stale_after.as_millis(), 30);
+    // A producer that is gone is stale after three of its cycles, whatever the floor.
+    assert_eq!(sys.connections[0].gone_after.as_millis(), 3);
+    assert_eq!(sys.connections[1].gone_after.as_millis(), 30);
 }
 
 #[test]

@@ -97,6 +97,7 @@ impl AdminServer {
 }
 
 type ClientPort = iceoryx2::port::client::Client<ipc::Service, Bytes, (), Bytes, ()>;
+type PendingPort = iceoryx2::pending_response::PendingResponse<ipc::Service, Bytes, (), Bytes, ()>;
 
 /// Asks parts questions. Keeps one client port per part, so repeated calls (`watch`, `top`)
 /// do not reconnect every time.
@@ -124,29 +125,116 @@ impl AdminClient {
         timeout: Duration,
     ) -> Result<Vec<u8>, TransportError> {
         let name = admin_service(&self.prefix, part);
-        let cached = self.clients.borrow().get(part).cloned();
-        let client = match cached {
-            Some(c) => c,
-            None => {
-                let c = open(&self.node, &name)?
-                    .client_builder()
-                    .initial_max_slice_len(request.len().max(256))
-                    .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                    .create()
-                    .map_err(|e| err("client", &name, e))?;
-                let c = std::rc::Rc::new(c);
-                self.clients
-                    .borrow_mut()
-                    .insert(part.to_string(), c.clone());
-                c
-            }
-        };
+        let client = self.client_of(part, &name, request.len())?;
         let result = self.exchange(&client, &name, request, timeout);
         if result.is_err() {
             // A part that restarted has a new server: start over with a fresh client next time.
             self.clients.borrow_mut().remove(part);
         }
         result
+    }
+
+    /// Sends `request` to every part of `parts` at once and returns the first answer, with the
+    /// part that gave it: a part that is frozen or slow costs nothing while another answers.
+    pub fn call_first(
+        &self,
+        parts: &[String],
+        request: &[u8],
+        timeout: Duration,
+    ) -> Result<(String, Vec<u8>), TransportError> {
+        let started = Instant::now();
+        let mut last = TransportError::Receive {
+            service: admin_service(&self.prefix, "*"),
+            detail: "no part to ask".into(),
+        };
+        let send = |client: &ClientPort, name: &str| {
+            client
+                .loan_slice_uninit(request.len())
+                .map_err(|e| err("loan", name, e))
+                .and_then(|r| {
+                    r.write_from_slice(request)
+                        .send()
+                        .map_err(|e| err("send", name, e))
+                })
+        };
+        let mut waiting = Vec::new();
+        for part in parts {
+            let name = admin_service(&self.prefix, part);
+            match self.client_of(part, &name, request.len()) {
+                Ok(c) => waiting.push((part, c, None, name, started)),
+                Err(e) => last = e,
+            }
+        }
+        while !waiting.is_empty() && started.elapsed() < timeout {
+            let mut i = 0;
+            while i < waiting.len() {
+                let (part, client, pending, name, sent_at) = &mut waiting[i];
+                // As in `exchange`: a fresh client's request reaches only servers already
+                // connected to it, so send again (every 5 ms) until one is.
+                let unheard = pending
+                    .as_ref()
+                    .is_none_or(|p: &PendingPort| p.number_of_server_connections() == 0);
+                if pending.is_none() || (unheard && sent_at.elapsed() > Duration::from_millis(5)) {
+                    match send(client, name) {
+                        Ok(p) => {
+                            *pending = Some(p);
+                            *sent_at = Instant::now();
+                        }
+                        Err(e) => {
+                            last = e;
+                            waiting.swap_remove(i);
+                            continue;
+                        }
+                    }
+                }
+                match pending.as_ref().map(|p| p.receive()) {
+                    Some(Ok(Some(r))) => return Ok(((*part).clone(), r.payload().to_vec())),
+                    Some(Err(e)) => {
+                        last = err("receive", name, e);
+                        waiting.swap_remove(i);
+                    }
+                    _ => i += 1,
+                }
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        for (part, ..) in &waiting {
+            // As in `call`: a part that did not answer may have restarted; reconnect next time.
+            self.clients.borrow_mut().remove(*part);
+        }
+        if !waiting.is_empty() {
+            last = TransportError::Receive {
+                service: admin_service(&self.prefix, "*"),
+                detail: format!(
+                    "no answer from any of {} part(s) within {} ms",
+                    parts.len(),
+                    timeout.as_millis()
+                ),
+            };
+        }
+        Err(last)
+    }
+
+    fn client_of(
+        &self,
+        part: &str,
+        name: &str,
+        len: usize,
+    ) -> Result<std::rc::Rc<ClientPort>, TransportError> {
+        if let Some(c) = self.clients.borrow().get(part) {
+            return Ok(c.clone());
+        }
+        let c = open(&self.node, name)?
+            .client_builder()
+            .initial_max_slice_len(len.max(256))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| err("client", name, e))?;
+        let c = std::rc::Rc::new(c);
+        self.clients
+            .borrow_mut()
+            .insert(part.to_string(), c.clone());
+        Ok(c)
     }
 
     fn exchange(

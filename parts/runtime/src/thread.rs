@@ -565,13 +565,20 @@ impl ThreadRunner {
                     (Some(c.values.as_slice()), c.stamp_ns)
                 }
                 Source::Remote(i) => {
-                    let s = &self.subs[i];
                     // A bridge flags values of an unreachable producer: stale at once.
-                    let stamp = s
+                    let mut stamp = self.subs[i]
                         .header()
                         .filter(|h| h.flags & EdgeHeader::STALE == 0)
                         .map_or(0, |h| h.stamp_ns);
-                    (s.values(), stamp)
+                    // Older than three producer cycles: stale already if the producing
+                    // process has exited (a killed part), not only after the timeout.
+                    if stamp != 0
+                        && now.saturating_sub(stamp) > r.gone_after_ns
+                        && self.subs[i].producer_gone()
+                    {
+                        stamp = 0;
+                    }
+                    (self.subs[i].values(), stamp)
                 }
             };
             // A producer of another build may publish another width: treat as stale, never index past.

@@ -26,6 +26,9 @@ pub struct EdgeHeader {
     /// [`EdgeHeader::STALE`]: the values are the last known ones of a producer that is gone
     /// (set by a bridge whose link dropped), so consumers mark them stale at once.
     pub flags: u64,
+    /// Process id of the publisher, so a consumer can tell a producer that is late from one
+    /// that is gone ([`EdgeSubscriber::producer_gone`]).
+    pub pid: u64,
 }
 
 impl EdgeHeader {
@@ -203,6 +206,7 @@ impl EdgeNode {
             publisher,
             name: name.to_string(),
             seq: 0,
+            pid: u64::from(std::process::id()),
         })
     }
 
@@ -220,6 +224,7 @@ impl EdgeNode {
             name: name.to_string(),
             latest: None,
             previous: None,
+            producer: ProducerWatch::default(),
         })
     }
 }
@@ -231,6 +236,7 @@ pub struct EdgePublisher {
     publisher: Publisher<ipc::Service, [f64], EdgeHeader>,
     name: String,
     seq: u64,
+    pid: u64,
 }
 
 /// A loaned sample of an output edge, holding the edge's current values: edge values persist
@@ -279,6 +285,7 @@ impl EdgePublisher {
             seq: self.seq,
             stamp_ns,
             flags,
+            pid: self.pid,
         };
         let sample = sample.write_from_slice(values);
         sample.send().map_err(|e| err(&e))?;
@@ -313,6 +320,7 @@ impl EdgePublisher {
             seq: self.seq,
             stamp_ns,
             flags,
+            pid: self.pid,
         };
         let sent_ptr = sample.payload().as_ptr();
         let len = sample.payload().len();
@@ -370,6 +378,7 @@ pub struct EdgeSubscriber {
     /// after the cycle: returning it costs time that should not sit between a sample's
     /// arrival and the cycle that reacts to it.
     previous: Option<Sample<ipc::Service, [f64], EdgeHeader>>,
+    producer: ProducerWatch,
 }
 
 impl EdgeSubscriber {
@@ -416,6 +425,16 @@ impl EdgeSubscriber {
         self.latest.as_ref().map(|s| *s.user_header())
     }
 
+    /// Whether the process that published the newest sample has exited (a part killed, or a
+    /// bridge gone). Costs a system call; the runtime asks only about inputs already older than
+    /// three producer cycles.
+    pub fn producer_gone(&mut self) -> bool {
+        match self.header() {
+            Some(h) => self.producer.gone(h.pid),
+            None => false,
+        }
+    }
+
     /// Connects to publishers that appeared since the last call.
     pub fn refresh(&self) {
         let _ = self.subscriber.update_connections();
@@ -424,4 +443,70 @@ impl EdgeSubscriber {
     pub fn name(&self) -> &str {
         &self.name
     }
+}
+
+/// Watches the process behind a pid through a pidfd, which turns readable when the process
+/// exits, zombie or reaped, so a killed part counts as gone before its launcher reaps it.
+#[derive(Default)]
+struct ProducerWatch {
+    pid: u64,
+    fd: Option<std::os::fd::OwnedFd>,
+    gone: bool,
+}
+
+impl ProducerWatch {
+    fn gone(&mut self, pid: u64) -> bool {
+        if pid == 0 {
+            return false;
+        }
+        if pid != self.pid {
+            self.pid = pid;
+            self.gone = false;
+            self.fd = pidfd_open(pid);
+            if self.fd.is_none() {
+                // No such process any more (or no pidfd support: then ask kill(2), which
+                // cannot see a zombie, but still sees a reaped process).
+                self.gone = !process_exists(pid);
+            }
+        }
+        if self.gone {
+            return true;
+        }
+        match &self.fd {
+            Some(fd) => {
+                use std::os::fd::AsRawFd;
+                let mut p = libc::pollfd {
+                    fd: fd.as_raw_fd(),
+                    events: libc::POLLIN,
+                    revents: 0,
+                };
+                // SAFETY: one valid pollfd, zero timeout.
+                let n = unsafe { libc::poll(&mut p, 1, 0) };
+                self.gone = n > 0 && p.revents & libc::POLLIN != 0;
+            }
+            None => self.gone = !process_exists(self.pid),
+        }
+        self.gone
+    }
+}
+
+fn pidfd_open(pid: u64) -> Option<std::os::fd::OwnedFd> {
+    use std::os::fd::FromRawFd;
+    let pid = libc::pid_t::try_from(pid).ok()?;
+    // SAFETY: pidfd_open(2) takes a pid and flags and returns a new descriptor or -1.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
+    if fd < 0 {
+        return None;
+    }
+    // SAFETY: a fresh descriptor that nothing else owns.
+    Some(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd as i32) })
+}
+
+fn process_exists(pid: u64) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return true;
+    };
+    // SAFETY: signal 0 only checks that the process exists.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
 }

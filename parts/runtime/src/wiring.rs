@@ -40,6 +40,8 @@ pub struct InputRun {
     pub len: usize,
     pub source: Source,
     pub stale_after_ns: u64,
+    /// Stale already after this long when the producing process has exited (remote sources).
+    pub gone_after_ns: u64,
 }
 
 /// One module of a thread with its plan.
@@ -222,6 +224,7 @@ fn push_runs(runs: &mut Vec<InputRun>, c: &mca_config::Connection, source: Sourc
     let mut pairs = c.pairs.clone();
     pairs.sort_by_key(|&(_, d)| d);
     let stale_after_ns = c.stale_after.as_nanos() as u64;
+    let gone_after_ns = c.gone_after.as_nanos() as u64;
     let mut cur: Option<InputRun> = None;
     for (s, d) in pairs {
         match &mut cur {
@@ -237,6 +240,7 @@ fn push_runs(runs: &mut Vec<InputRun>, c: &mca_config::Connection, source: Sourc
                     len: 1,
                     source,
                     stale_after_ns,
+                    gone_after_ns,
                 });
             }
         }
