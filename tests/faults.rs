@@ -17,20 +17,21 @@ use std::time::{Duration, Instant};
 use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
 
 /// The five parts and, for each, one input of another part fed only by it (the consumer whose
-/// stale flags show the producer is gone), with the input's stale timeout (three producer
-/// cycles, at least 10 ms: mca-config's default) and the consumer's cycle, within which it
-/// notices.
+/// stale flags show the producer is gone), with the time after which a killed producer's input
+/// is stale (mca-config's `gone_after`: three producer cycles, at most the edge's `stale_after`)
+/// and the consumer's cycle, within which it notices.
 const WATCH: [(&str, &str, &str, Duration, Duration); 5] = [
     // tactile (1 kHz) -> language (100 Hz).
-    ("tactile", "recognizer.sensor_in", "", ms(10), ms(10)),
+    ("tactile", "recognizer.sensor_in", "", ms(3), ms(10)),
     // language (100 Hz) -> robot (1 kHz): the tactile stop channel straight to the guard.
     ("language", "guard.control_in", "tac_kind", ms(30), ms(1)),
     // robot (1 kHz) -> planning (10 Hz): the skills' signals to the execution supervisor.
-    // (config/system/planning.toml gives both planning-robot edges `stale_after = "1s"`.)
-    ("robot", "supervisor.sensor_in", "", ms(1000), ms(100)),
+    // (config/system/planning.toml gives both planning-robot edges `stale_after = "1s"`; a
+    // producer that is gone is stale after three of its cycles all the same.)
+    ("robot", "supervisor.sensor_in", "", ms(3), ms(100)),
     // planning (10 Hz) -> robot (1 kHz): the supervisor's requests to the skills.
     // (the request ring's first element: skills.control_in may also carry language's direct block)
-    ("planning", "skills.control_in", "x0_seq", ms(1000), ms(1)),
+    ("planning", "skills.control_in", "x0_seq", ms(300), ms(1)),
     // dialog (10 Hz) -> robot (1 kHz): the dialog stop channel straight to the guard.
     ("dialog", "guard.control_in", "dlg_kind", ms(300), ms(1)),
 ];
@@ -171,7 +172,7 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
     let a = admin(&p);
     let mut timeline = Vec::new();
     for i in 0..cycles {
-        let (part, edge, el, stale_after, consumer) = WATCH[i % WATCH.len()];
+        let (part, edge, el, gone_after, consumer) = WATCH[i % WATCH.len()];
         let ended = count_lines(&run, &format!("part {part} ended (signal 9)"));
         let started = count_lines(&run, &format!("started part {part} (pid "));
         let pid = pids[part];
@@ -236,7 +237,7 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
             part,
             noticed,
             stale_at,
-            stale_after + consumer,
+            gone_after + consumer,
             restarted,
             t0.elapsed(),
         ));
@@ -258,7 +259,7 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
     let f = |d: &Duration| d.as_secs_f64() * 1e3;
     for (part, noticed, stale_at, bound, restarted, fresh) in &timeline {
         println!(
-            "kill {part:<8}: noticed {:6.1} ms, consumer stale {:7.1} ms (timeout + one consumer cycle = {:5.0} ms), restarted {:7.1} ms, fresh again {:7.1} ms",
+            "kill {part:<8}: noticed {:6.1} ms, consumer stale {:7.1} ms (gone_after + one consumer cycle = {:5.0} ms), restarted {:7.1} ms, fresh again {:7.1} ms",
             f(noticed),
             f(stale_at),
             f(bound),

@@ -54,7 +54,7 @@ pub const SNAPSHOT_NS: u64 = 20_000_000;
 use crate::bufs::{Bufs, CI, CO, SI, SO, input_of};
 
 /// Subscriber polls of an input-triggered thread between two looks at the clock.
-const SPIN_BATCH: usize = 64;
+const SPIN_BATCH: usize = 16;
 /// Commands, connection refresh and snapshots of an input-triggered thread run this often.
 const HOUSEKEEPING_NS: u64 = 1_000_000;
 /// A periodic thread behind by more periods than this skips them instead of catching up.
@@ -243,6 +243,11 @@ impl ThreadRunner {
         let mut pending = ThreadStats::default();
         let mut last_refresh = 0;
         let mut last_stats = 0;
+        // The clock is read before each batch of polls, not after a sample is seen: a clock
+        // read costs ~60 ns here, on the path from arrival to reaction. The cycle's time is
+        // then at most one batch (well under a microsecond) before the arrival, far inside
+        // any stale timeout.
+        let mut now = mono_ns();
         while !self.stop.load(Ordering::Relaxed) {
             // A tight poll of the subscribers only: the latency of this path is the time to
             // notice a sample, so nothing else runs between two looks.
@@ -254,7 +259,6 @@ impl ThreadRunner {
                 }
                 std::hint::spin_loop();
             }
-            let now = mono_ns();
             if got || now - last_cycle > IDLE_CYCLE_NS {
                 self.read_slots();
                 self.cycle(now, 0);
@@ -266,13 +270,19 @@ impl ThreadRunner {
                 if got {
                     last_input = end;
                 }
-            } else if now - last_input > IDLE_SPIN_NS {
-                std::thread::sleep(Duration::from_micros(200));
+                now = end;
+            } else {
+                now = mono_ns();
+                if now - last_input > IDLE_SPIN_NS {
+                    std::thread::sleep(Duration::from_micros(200));
+                    now = mono_ns();
+                }
             }
             if now - last_housekeeping > HOUSEKEEPING_NS {
                 last_housekeeping = now;
                 self.flush_untimed(&mut pending);
                 self.housekeeping(now, &mut last_refresh, &mut last_stats);
+                now = mono_ns();
             }
         }
         self.flush_untimed(&mut pending);
@@ -451,6 +461,9 @@ impl ThreadRunner {
             self.bufs[li].written[SO] = written;
             if self.outcome(li, r, "sense") {
                 self.bufs[li].stamp[SO] = due_ns;
+                // The sensor output is final after sense (control only reads it): send it now,
+                // so a consumer in another part does not wait for this thread's control pass.
+                self.publish_output(li, SO, due_ns);
             } else {
                 self.skip[li] = true;
             }
@@ -488,9 +501,9 @@ impl ThreadRunner {
             self.bufs[li].written[CO] = written;
             if self.outcome(li, r, "control") {
                 self.bufs[li].stamp[CO] = due_ns;
+                self.publish_output(li, CO, due_ns);
             }
         }
-        self.publish(due_ns);
         for sub in &mut self.subs {
             sub.release();
         }
@@ -600,14 +613,16 @@ impl ThreadRunner {
         self.bufs[li].stale[k] = stale;
     }
 
-    fn publish(&mut self, due_ns: u64) {
+    /// Sends output `k` of module `li` to the other threads and parts that read it, as soon as
+    /// its pass is done.
+    #[inline]
+    fn publish_output(&mut self, li: usize, k: usize, due_ns: u64) {
         // Periodic threads send every fresh output every cycle: the stamp is the consumers'
         // proof of life. Input-triggered threads send what was written, plus a heartbeat.
         let every_cycle = self.plan.trigger.period().is_some();
-        for (li, m) in self.plan.modules.iter().enumerate() {
-            let b = &mut self.bufs[li];
-            publish_module(m, b, due_ns, every_cycle, &mut self.pubs);
-        }
+        let m = &self.plan.modules[li];
+        let b = &mut self.bufs[li];
+        publish_module(m, b, k, due_ns, every_cycle, &mut self.pubs);
     }
 }
 
@@ -651,6 +666,7 @@ fn attach_blackboards(
 fn publish_module(
     m: &ModulePlan,
     b: &mut Bufs,
+    only: usize,
     due_ns: u64,
     every_cycle: bool,
     pubs: &mut [EdgePublisher],
@@ -661,7 +677,8 @@ fn publish_module(
     };
     for &(kind, pi) in &m.remote_outputs {
         let k = kind.index();
-        if due(b, k)
+        if k == only
+            && due(b, k)
             && let Some(p) = pubs.get_mut(pi)
         {
             b.sent[k] = due_ns;
@@ -678,7 +695,8 @@ fn publish_module(
     }
     for (kind, slot) in &m.slot_outputs {
         let k = kind.index();
-        if due(b, k)
+        if k == only
+            && due(b, k)
             && let Ok(mut d) = slot.inner.lock()
         {
             b.sent[k] = due_ns;
