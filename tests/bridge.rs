@@ -401,6 +401,48 @@ fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+/// A producer part killed on one host: its bridge sees the process gone (three producer cycles)
+/// and tells the other host at once, so the remote consumer does not wait for its timeout.
+#[test]
+fn a_killed_remote_producer_is_stale_on_the_other_host_before_its_timeout() {
+    let tmp = tempdir("bridge-gone");
+    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
+    // With a 30 s stale_after only the bridge's gone check can make the input stale here.
+    let text = std::fs::read_to_string(&cfg).expect("config").replace(
+        "to = \"setpoints.sensor_in.position\"",
+        "to = \"setpoints.sensor_in.position\"\nstale_after = \"30s\"",
+    );
+    std::fs::write(&cfg, text).expect("write");
+    let (pr, po) = (prefix("brg-robot"), prefix("brg-ops"));
+    let mut plant = Proc::part(&cfg, "plant", &pr);
+    let _controller = Proc::part(&cfg, "controller", &pr);
+    let supervisor = Proc::part(&cfg, "supervisor", &po);
+    let _ops = Proc::bridge(&cfg, "ops", &po);
+    let _robot = Proc::bridge(&cfg, "robot", &pr);
+    assert!(
+        supervisor.wait_for("m position=", Duration::from_secs(30)),
+        "{}",
+        supervisor.text()
+    );
+    let before = supervisor.text().len();
+    let killed = Instant::now();
+    kill(plant.child.id() as i32, libc::SIGKILL);
+    let stale = supervisor.wait_after(before, "position input is stale", Duration::from_secs(20));
+    let after = killed.elapsed();
+    let _ = plant.child.wait();
+    assert!(
+        stale,
+        "the remote consumer did not see the killed producer within 20 s (timeout 30 s):\n{}",
+        supervisor.text()
+    );
+    // The supervisor logs once a second: this bounds the latency from above only.
+    println!(
+        "killed producer on host robot: its consumer on host ops logged stale after {:.0} ms (it logs once a second; timeout 30 s)",
+        after.as_secs_f64() * 1e3
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
 #[test]
 fn a_peer_with_a_wrong_certificate_is_refused() {
     let tmp = tempdir("bridge-tls");

@@ -21,7 +21,7 @@ use std::time::Duration;
 use mca_blackboard::{BlackboardSet, Reader};
 use mca_config::Host;
 use mca_runtime::clock::mono_ns;
-use mca_runtime::transport::{EdgeNode, EdgeSubscriber};
+use mca_runtime::transport::{EdgeHeader, EdgeNode, EdgeSubscriber};
 
 use crate::admin::Listings;
 use crate::frame::{Message, f64_bytes};
@@ -35,6 +35,9 @@ const MIN_BACKOFF: Duration = Duration::from_millis(100);
 const MAX_BACKOFF: Duration = Duration::from_secs(2);
 /// A heartbeat goes out when nothing else did for this long.
 const HEARTBEAT_NS: u64 = 200_000_000;
+/// An edge with no new sample for this long gets its producer checked (is the process gone?),
+/// at most this often.
+const GONE_CHECK_NS: u64 = 1_000_000;
 
 /// What the connector needs to dial one peer.
 pub struct Dialler {
@@ -137,6 +140,10 @@ pub struct Outgoing {
     boards: Vec<Reader>,
     _set: Option<BlackboardSet>,
     sent_seq: Vec<u64>,
+    /// Per edge: the peer was told this sample's producer is gone (a STALE-flagged resend).
+    gone_sent: Vec<bool>,
+    /// Per edge: when the producer was last checked.
+    gone_checked: Vec<u64>,
     sent_version: Vec<u64>,
     sent_listing: u64,
     last_write: u64,
@@ -176,6 +183,8 @@ impl Outgoing {
         };
         Ok(Outgoing {
             sent_seq: vec![u64::MAX; subs.len()],
+            gone_sent: vec![false; subs.len()],
+            gone_checked: vec![0; subs.len()],
             sent_version: vec![u64::MAX; boards.len()],
             subs,
             boards,
@@ -192,6 +201,7 @@ impl Outgoing {
     /// (u64::MAX is never a real sequence number), and this host's part listing.
     pub fn reset(&mut self) {
         self.sent_seq.fill(u64::MAX);
+        self.gone_sent.fill(false);
         self.sent_version.fill(u64::MAX);
         self.sent_listing = 0;
         self.last_write = mono_ns();
@@ -202,23 +212,44 @@ impl Outgoing {
     pub fn step(&mut self, conn: &mut dyn Conn) -> Result<bool, String> {
         let lost = |e: std::io::Error| e.to_string();
         let mut any = false;
+        let step_now = mono_ns();
         for (i, s) in self.subs.iter_mut().enumerate() {
             if let Err(e) = s.poll() {
                 tracing::debug!("{e}");
             }
             // Hand the replaced sample back at once: only the newest is kept borrowed.
             s.release();
-            let (Some(h), Some(values)) = (s.header(), s.values()) else {
+            let Some(h) = s.header() else {
                 continue;
             };
+            let mut flags = h.flags;
             if h.seq == self.sent_seq[i] {
-                continue;
+                // No news: if the producing part was killed, say so now, as consumers on this
+                // host see it after three producer cycles, instead of after the stale timeout.
+                let now = step_now;
+                if self.gone_sent[i]
+                    || now.saturating_sub(h.stamp_ns) < GONE_CHECK_NS
+                    || now.saturating_sub(self.gone_checked[i]) < GONE_CHECK_NS
+                {
+                    continue;
+                }
+                self.gone_checked[i] = now;
+                if !s.producer_gone() {
+                    continue;
+                }
+                self.gone_sent[i] = true;
+                flags |= EdgeHeader::STALE;
+            } else {
+                self.gone_sent[i] = false;
             }
+            let Some(values) = s.values() else {
+                continue;
+            };
             self.sent_seq[i] = h.seq;
             let now = mono_ns();
             let age = now.saturating_sub(h.stamp_ns);
-            let n = send_sample(conn, i as u32, h.seq, age, h.flags, f64_bytes(values))
-                .map_err(lost)?;
+            let n =
+                send_sample(conn, i as u32, h.seq, age, flags, f64_bytes(values)).map_err(lost)?;
             count(&self.stats, n);
             self.last_write = now;
             any = true;
