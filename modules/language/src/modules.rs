@@ -543,22 +543,9 @@ impl Module for DfaModule {
 
 /// The `language.dfa`-independent direct setpoint, `language.direct`'s control_out; a robot
 /// module that takes direct control declares these names (wire it `by_name`). `beat` counts
-/// cycles, so a consumer can tell a live producer from a frozen one.
-pub const DIRECT_OUT: [&str; 13] = [
-    "active",
-    "origin_seq",
-    "tcp_dx",
-    "tcp_dy",
-    "tcp_dz",
-    "tcp_vz",
-    "elbow",
-    "tcp_pan",
-    "tcp_tilt",
-    "head_pan",
-    "head_tilt",
-    "push",
-    "beat",
-];
+/// cycles, so a consumer can tell a live producer from a frozen one. One list with the robot's
+/// reader, so the two cannot drift apart.
+pub const DIRECT_OUT: [&str; 13] = mca_robot::direct::DIRECT_IN;
 
 /// The tactile.contacts layout: `seq count`, then per slot `x y pressure area size id valid`.
 const CONTACT_FIELDS: usize = 7;
