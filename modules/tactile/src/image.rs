@@ -47,8 +47,12 @@ impl Default for ImageParams {
     }
 }
 
-/// Default noise threshold in raw cell values: well above the simulated DSAMOD-6 noise
-/// (sigma 8 of 4095) and below the faintest pixel of interest in the Fig. 4.6 image.
+/// Default noise threshold in raw cell values: 5 sigma of the simulated DSAMOD-6 noise (sigma 8
+/// of 4095) and below the faintest pixel of interest in the Fig. 4.6 image. On its own it is
+/// not enough: a cell passes it with probability 2.1e-7 per frame, which on 192 cells at 50
+/// frames/s is about 7 one-pixel phantom contacts per hour ([`crate::NoiseModel`]). Raising it
+/// far enough would cost light touches and the faint pixels of Fig. 4.6, so the threshold stays
+/// and the [`crate::Tracker`] confirms a contact over consecutive frames instead.
 pub const DEFAULT_THRESHOLD: f64 = 40.0;
 
 const UNSET: u32 = u32::MAX;

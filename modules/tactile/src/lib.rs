@@ -7,7 +7,9 @@
 //!   [`ReplaySource`] of a [`Recording`]) or contact lists ([`ContactListSource`], pad style);
 //! * [`ContactExtractor`] turns a frame into [`Contact`]s (local maxima, modified watershed,
 //!   moments, ellipse features);
-//! * [`Tracker`] links contacts frame to frame ([`TrackedContact`] ids);
+//! * [`Tracker`] links contacts frame to frame ([`TrackedContact`] ids) and reports a contact
+//!   only once its track is confirmed, so one-frame noise blips never reach a consumer
+//!   ([`NoiseModel`] gives the false-alarm rate of threshold and confirmation);
 //! * [`SymbolAssembler`] collects them into [`Path`]s and closes a [`Symbol`] when the hand has
 //!   left the sensor for a while;
 //! * [`classify`] computes [`PathFeatures`] and [`SymbolFeatures`] and names the
@@ -35,6 +37,7 @@ mod classify;
 mod frame;
 mod image;
 pub mod modules;
+mod noise;
 mod pad;
 mod path;
 mod pipeline;
@@ -49,6 +52,7 @@ pub use classify::{ClassifierParams, Recognition, SymbolFeatures, SymbolKind, cl
 pub use frame::{Frame, FrameParseError, Geometry};
 pub use image::{Contact, ContactExtractor, DEFAULT_THRESHOLD, ImageParams, contacts};
 pub use modules::register;
+pub use noise::{NoiseModel, gate_cells, upper_tail};
 pub use pad::{
     Item as PadItem, LIVE_FINGERS, PAD_HELP, Pad, PadCommand, PadStatus, letter, path_item,
 };
@@ -58,7 +62,7 @@ pub use record::Recording;
 pub use sim::{FingerKey, FingerScript, PressureCurve, Script, SimConfig, SimulatedDsamod6};
 pub use source::{ContactListSource, Reading, ReplaySource, Sample, SourceError, TactileSource};
 pub use stroke::{PathFeatures, StrokeParams, Turn, arc_angle, circle_through, polygon};
-pub use track::{TrackedContact, Tracker, TrackerParams};
+pub use track::{DEFAULT_CONFIRM_FRAMES, TrackedContact, Tracker, TrackerParams};
 
 /// The symbol-classification functions of Table 4.1, by their thesis names in snake case.
 pub mod table41 {

@@ -10,7 +10,9 @@
 //!   loop while nothing is requested (`none`: idle until asked). With `blackboard = true` every
 //!   frame also goes to the blackboard port `frames` ([`encode_frame_board`] layout).
 //! * `tactile.contacts` (image processing + tracking) — sensor_in: the sensor's edge;
-//!   sensor_out: `seq` (input frame counter), `count` (contacts found, may exceed the slots),
+//!   sensor_out: `seq` (input frame counter), `count` (confirmed contacts, may exceed the
+//!   slots; a new contact counts once seen in `confirm_frames` consecutive frames, so cell
+//!   noise over the threshold does not make an untouched pad report touches),
 //!   then per slot i < `max_contacts`: `x{i}`, `y{i}` (centroid, cells), `pressure{i}` (peak
 //!   over full scale, 0-1), `area{i}` (m00), `size{i}` (axis a, cells), `id{i}` (track id) and
 //!   `valid{i}` (1 = slot holds a contact, 0 = empty). The strongest contacts get the slots.
@@ -42,7 +44,7 @@ use crate::sim::SimConfig;
 use crate::source::{Reading, ReplaySource, Sample, TactileSource};
 use crate::stroke::StrokeParams;
 use crate::synth::Variation;
-use crate::track::{TrackedContact, Tracker, TrackerParams};
+use crate::track::{DEFAULT_CONFIRM_FRAMES, TrackedContact, Tracker, TrackerParams};
 
 /// Registers `tactile.sensor`, `tactile.contacts` and `tactile.recognizer`.
 pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
@@ -407,6 +409,12 @@ fn contacts_params() -> Vec<ParamSpec> {
         .range(0.1, 100.0),
         ParamSpec::i64("max_missed", 2, "frames a track survives without a contact")
             .range(0.0, 100.0),
+        ParamSpec::i64(
+            "confirm_frames",
+            i64::from(DEFAULT_CONFIRM_FRAMES),
+            "consecutive frames a new contact must be seen before it is reported (noise blips are not)",
+        )
+        .range(1.0, 100.0),
         ParamSpec::i64("max_contacts", 5, "contact slots on the output edge")
             .range(1.0, 64.0)
             .startup_only(),
@@ -495,6 +503,7 @@ fn tracker_params(p: &ParamSet) -> Result<TrackerParams, mca_core::ParamError> {
     Ok(TrackerParams {
         gate_cells: p.f64("gate_cells")?,
         max_missed: p.i64("max_missed")? as u32,
+        confirm_frames: p.i64("confirm_frames")? as u32,
     })
 }
 
@@ -916,6 +925,85 @@ mod tests {
             }
         }
         seen
+    }
+
+    /// The system's tactile chain (config/system/tactile.toml: an idle pad, every other
+    /// parameter at its default) on an untouched pad, cycled every `period_ms`. Returns the
+    /// frames the sensor sent, the largest cell value seen, the contacts edge's largest
+    /// `count`, the cycles the recogniser's live `touching` was set and its symbols.
+    fn untouched(seconds: u64, period_ms: u64) -> (u64, f64, f64, u64, f64) {
+        let mut r = Registry::new();
+        register(&mut r).unwrap();
+        let mut modules = [
+            build(
+                &r,
+                "tactile.sensor",
+                &[("gesture", ParamValue::Str("none".into()))],
+            ),
+            build(&r, "tactile.contacts", &[]),
+            build(&r, "tactile.recognizer", &[]),
+        ];
+        let specs: Vec<EdgeSpec> = modules.iter().map(|m| m.interface().sensor_out).collect();
+        let mut outs: Vec<Vec<f64>> = specs.iter().map(|s| vec![0.0; s.width()]).collect();
+        let (frame_seq, cell0) = (
+            specs[0].index_of("seq").unwrap(),
+            specs[0].index_of("cell0").unwrap(),
+        );
+        let count = specs[1].index_of("count").unwrap();
+        let (touching, symbols) = (
+            specs[2].index_of("touching").unwrap(),
+            specs[2].index_of("seq").unwrap(),
+        );
+        let (mut max_cell, mut max_count, mut touched) = (0.0f64, 0.0f64, 0);
+        for i in 0..seconds * 1000 / period_ms {
+            let cycle = Cycle {
+                count: i,
+                now: Duration::from_millis(i * period_ms),
+                period: Duration::from_millis(period_ms),
+            };
+            for k in 0..3 {
+                let input = if k == 0 {
+                    Vec::new()
+                } else {
+                    outs[k - 1].clone()
+                };
+                let stale = vec![false; input.len()];
+                let mut io = SenseIo {
+                    sensor_in: EdgeIn::new(&input, &stale),
+                    control_in: EdgeIn::new(&[], &[]),
+                    sensor_out: EdgeOut::new(&mut outs[k]),
+                };
+                modules[k].sense(&cycle, &mut io).unwrap();
+            }
+            max_cell = outs[0][cell0..].iter().fold(max_cell, |a, b| a.max(*b));
+            max_count = max_count.max(outs[1][count]);
+            touched += u64::from(outs[2][touching] > 0.0);
+        }
+        (
+            outs[0][frame_seq] as u64,
+            max_cell,
+            max_count,
+            touched,
+            outs[2][symbols],
+        )
+    }
+
+    #[test]
+    fn an_untouched_pad_reports_no_touch_in_half_an_hour() {
+        // 30 simulated minutes of the system's pad (seed 1) hold three cells of noise over
+        // the threshold (at 230.9 s, 1064.3 s and 1663.0 s of pad time: the phantom commands
+        // of the 30-minute launch). Cycled at the frame rate to keep the test quick.
+        let (frames, max_cell, max_count, touched, symbols) = untouched(1800, 20);
+        println!(
+            "{frames} frames, largest noise value {max_cell} (threshold {DEFAULT_THRESHOLD}), \
+             contacts {max_count}, touching cycles {touched}, symbols {symbols}"
+        );
+        assert_eq!(frames, 1800 * 50);
+        assert!(
+            max_cell > DEFAULT_THRESHOLD,
+            "the noise crosses the threshold in this run, so the test exercises the blips"
+        );
+        assert_eq!((max_count, touched, symbols), (0.0, 0, 0.0));
     }
 
     #[test]
