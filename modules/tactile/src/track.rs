@@ -14,7 +14,7 @@ use crate::image::Contact;
 /// Consecutive frames a new track must be seen in before its contacts are reported: 2, one
 /// frame (20 ms at 50 frames/s) of touch-down latency, which brings the simulated sensor's
 /// noise from about 7 phantom contacts per hour to about 4e-5 (one in some 2.7 years).
-pub const DEFAULT_CONFIRM_FRAMES: u32 = 1;
+pub const DEFAULT_CONFIRM_FRAMES: u32 = 2;
 
 /// Parameters of the tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
