@@ -166,6 +166,11 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
             ];
             Skill::new(obj, steps, None)
         }
+        // Both open the hand first: with something in it they would drop it (a proactive
+        // suggestion can come while the robot holds a cup). Refused up front instead.
+        ExecObject::TakeObject | ExecObject::ShakeHands if st.held.is_some() => {
+            Skill::failing(obj, ExceptionCode::Precondition)
+        }
         ExecObject::TakeObject => {
             let r = if p1 == 0.0 {
                 Rotation3::from_euler_angles(FRAC_PI_2, 0.0, 0.0)
@@ -216,5 +221,42 @@ pub fn build(obj: SkillObject, st: &RobotState) -> Skill {
         ExecObject::GraspRim => grasp(GraspType::RimTwoInThumbOut),
         ExecObject::Point => Skill::new(obj, vec![Step::Shape(GraspType::Point)], None),
         ExecObject::Release => Skill::new(obj, vec![Step::Open], None),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skill::object::SignalKind;
+
+    fn first_signal(exec: ExecObject, st: &RobotState) -> Option<SignalKind> {
+        let obj = SkillObject {
+            instance: 1,
+            exec,
+            params: [0.0; 3],
+        };
+        let mut skill = build(obj, st);
+        let mut out = crate::driver::Setpoints::default();
+        (0..10).find_map(|_| skill.step(st, 0.001, &mut out))
+    }
+
+    #[test]
+    fn hand_opening_skills_refuse_to_start_while_the_hand_holds_something() {
+        let mut st = RobotState {
+            held: Some(ObjectKind::Cup),
+            ..RobotState::default()
+        };
+        for exec in [ExecObject::TakeObject, ExecObject::ShakeHands] {
+            assert_eq!(
+                first_signal(exec, &st),
+                Some(SignalKind::Exception(ExceptionCode::Precondition)),
+                "{exec:?} with a cup in the hand"
+            );
+        }
+        // Empty-handed they start and run (no exception in the first cycles).
+        st.held = None;
+        for exec in [ExecObject::TakeObject, ExecObject::ShakeHands] {
+            assert_eq!(first_signal(exec, &st), None, "{exec:?} empty-handed");
+        }
     }
 }
