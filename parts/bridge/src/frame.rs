@@ -185,22 +185,7 @@ pub fn encode_sample<'h>(
     flags: u64,
     bytes: &[u8],
 ) -> Result<&'h [u8], FrameError> {
-    let len = SAMPLE_HEAD - HEADER_LEN + bytes.len();
-    if len > MAX_PAYLOAD {
-        return Err(FrameError::TooLarge(len));
-    }
-    put_header(head, len);
-    let mut at = HEADER_LEN;
-    let mut put = |b: &[u8]| {
-        head[at..at + b.len()].copy_from_slice(b);
-        at += b.len();
-    };
-    put(&SAMPLE_VARIANT.to_le_bytes());
-    put(&edge.to_le_bytes());
-    put(&seq.to_le_bytes());
-    put(&age_ns.to_le_bytes());
-    put(&flags.to_le_bytes());
-    put(&(bytes.len() as u64).to_le_bytes());
+    encode_fixed(head, SAMPLE_VARIANT, edge, &[seq, age_ns, flags], bytes)?;
     Ok(head)
 }
 
@@ -212,7 +197,20 @@ pub fn encode_board<'h>(
     age_ns: u64,
     bytes: &[u8],
 ) -> Result<&'h [u8], FrameError> {
-    let len = BOARD_HEAD - HEADER_LEN + bytes.len();
+    encode_fixed(head, BOARD_VARIANT, board, &[version, age_ns], bytes)?;
+    Ok(head)
+}
+
+/// The bincode layout both byte-carrying variants share: frame header, variant, index, the u64
+/// fields in declaration order, then the length of `bytes` (which follow the head on the wire).
+fn encode_fixed(
+    head: &mut [u8],
+    variant: u32,
+    index: u32,
+    fields: &[u64],
+    bytes: &[u8],
+) -> Result<(), FrameError> {
+    let len = head.len() - HEADER_LEN + bytes.len();
     if len > MAX_PAYLOAD {
         return Err(FrameError::TooLarge(len));
     }
@@ -222,12 +220,13 @@ pub fn encode_board<'h>(
         head[at..at + b.len()].copy_from_slice(b);
         at += b.len();
     };
-    put(&BOARD_VARIANT.to_le_bytes());
-    put(&board.to_le_bytes());
-    put(&version.to_le_bytes());
-    put(&age_ns.to_le_bytes());
+    put(&variant.to_le_bytes());
+    put(&index.to_le_bytes());
+    for f in fields {
+        put(&f.to_le_bytes());
+    }
     put(&(bytes.len() as u64).to_le_bytes());
-    Ok(head)
+    Ok(())
 }
 
 /// The f64 elements of an edge as the bytes a `Sample` carries.
