@@ -144,7 +144,7 @@ pub struct Steer {
     pub offset: [f64; 3],
     /// How close is close enough, m.
     pub tol: f64,
-    /// Strokes before the step fails (default 12).
+    /// Strokes before the step fails (default 20: a person steering keeps at it; 7-12 are usual).
     pub max_strokes: Option<u32>,
 }
 

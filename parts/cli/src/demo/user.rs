@@ -89,7 +89,7 @@ impl Director<'_> {
         if xy_scale <= 0.0 || z_scale <= 0.0 {
             return Err("direct mode scales are zero: the pad cannot move the hand".into());
         }
-        let max = s.max_strokes.unwrap_or(12);
+        let max = s.max_strokes.unwrap_or(20);
         for stroke in 0..=max {
             let tcp = self.vec3(&s.tcp)?;
             let target = self.vec3(&s.target)?;
