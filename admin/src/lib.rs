@@ -196,7 +196,10 @@ impl Admin {
                 part: "*".into(),
                 detail: e.to_string(),
             })?;
-        let (part, answer) = self.client.call_first(&names, &bytes, self.timeout)?;
+        let is_ok = |b: &[u8]| serde_json::from_slice::<AdminResponse>(b).is_ok_and(|r| r.ok);
+        let (part, answer) = self
+            .client
+            .call_first(&names, &bytes, self.timeout, is_ok)?;
         let resp: AdminResponse =
             serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
                 part: part.clone(),

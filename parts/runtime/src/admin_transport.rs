@@ -134,14 +134,19 @@ impl AdminClient {
         result
     }
 
-    /// Sends `request` to every part of `parts` at once and returns the first answer, with the
-    /// part that gave it: a part that is frozen or slow costs nothing while another answers.
+    /// Sends `request` to every part of `parts` at once and returns the first answer that
+    /// `accept` takes, with the part that gave it: a part that is frozen or slow costs nothing
+    /// while another answers, and one that refuses the request (a bridge asked for the graph)
+    /// does not hide the others. With no accepted answer, the last refused one comes back (its
+    /// error is the caller's to report), else a timeout.
     pub fn call_first(
         &self,
         parts: &[String],
         request: &[u8],
         timeout: Duration,
+        accept: impl Fn(&[u8]) -> bool,
     ) -> Result<(String, Vec<u8>), TransportError> {
+        let mut refused: Option<(String, Vec<u8>)> = None;
         let started = Instant::now();
         let mut last = TransportError::Receive {
             service: admin_service(&self.prefix, "*"),
@@ -188,7 +193,13 @@ impl AdminClient {
                     }
                 }
                 match pending.as_ref().map(|p| p.receive()) {
-                    Some(Ok(Some(r))) => return Ok(((*part).clone(), r.payload().to_vec())),
+                    Some(Ok(Some(r))) if accept(r.payload()) => {
+                        return Ok(((*part).clone(), r.payload().to_vec()));
+                    }
+                    Some(Ok(Some(r))) => {
+                        refused = Some(((*part).clone(), r.payload().to_vec()));
+                        waiting.swap_remove(i);
+                    }
                     Some(Err(e)) => {
                         last = err("receive", name, e);
                         waiting.swap_remove(i);
@@ -201,6 +212,9 @@ impl AdminClient {
         for (part, ..) in &waiting {
             // As in `call`: a part that did not answer may have restarted; reconnect next time.
             self.clients.borrow_mut().remove(*part);
+        }
+        if let Some(r) = refused {
+            return Ok(r);
         }
         if !waiting.is_empty() {
             last = TransportError::Receive {
