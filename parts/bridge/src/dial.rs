@@ -169,18 +169,9 @@ impl Outgoing {
             .map(|e| node.subscriber(&e.service(prefix, system)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| e.to_string())?;
-        let (set, boards) = if dir.boards.is_empty() {
-            (None, Vec::new())
-        } else {
-            let set = BlackboardSet::new(prefix).map_err(|e| e.to_string())?;
-            let boards = dir
-                .boards
-                .iter()
-                .map(|b| set.reader(&b.name).map(|r| r.expect_size(b.size)))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| e.to_string())?;
-            (Some(set), boards)
-        };
+        let (set, boards) = dir.open_boards(prefix, |set, b| {
+            set.reader(&b.name).map(|r| r.expect_size(b.size))
+        })?;
         Ok(Outgoing {
             sent_seq: vec![u64::MAX; subs.len()],
             gone_sent: vec![false; subs.len()],

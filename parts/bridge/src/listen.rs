@@ -251,18 +251,7 @@ impl Incoming {
             .map(|e| node.publisher(&e.service(prefix, system), e.width))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| e.to_string())?;
-        let (set, boards) = if dir.boards.is_empty() {
-            (None, Vec::new())
-        } else {
-            let set = BlackboardSet::new(prefix).map_err(|e| e.to_string())?;
-            let boards = dir
-                .boards
-                .iter()
-                .map(|b| set.writer(&b.name, b.size))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| e.to_string())?;
-            (Some(set), boards)
-        };
+        let (set, boards) = dir.open_boards(prefix, |set, b| set.writer(&b.name, b.size))?;
         Ok(Incoming {
             peer: dir.from.clone(),
             last: dir.edges.iter().map(|e| vec![0.0; e.width]).collect(),

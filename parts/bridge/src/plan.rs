@@ -6,6 +6,7 @@
 
 use std::collections::BTreeSet;
 
+use mca_blackboard::{BlackboardError, BlackboardSet};
 use mca_config::{Host, System};
 use mca_core::EdgeKind;
 use mca_runtime::wiring::service_name;
@@ -45,6 +46,26 @@ pub struct Direction {
 }
 
 impl Direction {
+    /// Opens this direction's blackboards under `prefix` with `open` (readers on the sending
+    /// side, writers on the receiving side), with the set they belong to; none without boards.
+    pub fn open_boards<T>(
+        &self,
+        prefix: &str,
+        open: impl Fn(&BlackboardSet, &CrossBoard) -> Result<T, BlackboardError>,
+    ) -> Result<(Option<BlackboardSet>, Vec<T>), String> {
+        if self.boards.is_empty() {
+            return Ok((None, Vec::new()));
+        }
+        let set = BlackboardSet::new(prefix).map_err(|e| e.to_string())?;
+        let boards = self
+            .boards
+            .iter()
+            .map(|b| open(&set, b))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())?;
+        Ok((Some(set), boards))
+    }
+
     /// A digest of the edge list, exchanged at connect so bridges started from different configs
     /// refuse each other instead of mixing up edge indices. FNV-1a: a checksum, not security.
     pub fn layout(&self) -> u64 {
