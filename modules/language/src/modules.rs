@@ -666,24 +666,11 @@ impl ContactsInput {
         if !sin.is_stale(0) {
             for k in 0..self.slots {
                 let base = 2 + k * CONTACT_FIELDS;
-                let v = |i: usize| finite(sin.get(base + i));
-                if v(6) < 0.5 {
-                    continue;
-                }
-                self.tracked.push(mca_tactile::TrackedContact {
-                    id: v(5).max(0.0) as u32,
-                    contact: mca_tactile::Contact {
-                        x: v(0),
-                        y: v(1),
-                        peak: v(2),
-                        area: v(3),
-                        eccentricity: 0.0,
-                        eccentricity_moments: 0.0,
-                        axis_a: v(4),
-                        angle: 0.0,
-                        pixels: 0,
-                    },
-                });
+                // Non-finite elements read as 0 (an id below 0 casts to 0 alike).
+                self.tracked
+                    .extend(mca_tactile::modules::contact_from_slot(|i| {
+                        finite(sin.get(base + i))
+                    }));
             }
         }
         for c in frame.iter_mut() {

@@ -424,6 +424,29 @@ fn contacts_params() -> Vec<ParamSpec> {
 
 const FIELDS: [&str; 7] = ["x", "y", "pressure", "area", "size", "id", "valid"];
 
+/// One contact slot of a `tactile.contacts` edge, `field(k)` giving the k-th of its elements
+/// (`x y pressure area size id valid`); `None` for an empty slot. Every reader of the edge (the
+/// recogniser here, the language's live modes) decodes a slot with this one function.
+pub fn contact_from_slot(field: impl Fn(usize) -> f64) -> Option<TrackedContact> {
+    if field(6) < 0.5 {
+        return None;
+    }
+    Some(TrackedContact {
+        id: field(5) as u32,
+        contact: Contact {
+            x: field(0),
+            y: field(1),
+            peak: field(2),
+            area: field(3),
+            eccentricity: 0.0,
+            eccentricity_moments: 0.0,
+            axis_a: field(4),
+            angle: 0.0,
+            pixels: 0,
+        },
+    })
+}
+
 fn contact_spec(n: usize) -> EdgeSpec {
     let mut names = vec!["seq".to_string(), "count".to_string()];
     for i in 0..n {
@@ -797,24 +820,8 @@ impl Module for RecognizerModule {
             self.last_seq = seq;
             self.contacts.clear();
             for slot in &self.layout.slots {
-                let v = |k: usize| io.sensor_in.get(slot[k]);
-                if v(6) < 0.5 {
-                    continue;
-                }
-                self.contacts.push(TrackedContact {
-                    id: v(5) as u32,
-                    contact: Contact {
-                        x: v(0),
-                        y: v(1),
-                        peak: v(2),
-                        area: v(3),
-                        eccentricity: 0.0,
-                        eccentricity_moments: 0.0,
-                        axis_a: v(4),
-                        angle: 0.0,
-                        pixels: 0,
-                    },
-                });
+                self.contacts
+                    .extend(contact_from_slot(|k| io.sensor_in.get(slot[k])));
             }
             io.sensor_out
                 .set(self.out[2], f64::from(u8::from(!self.contacts.is_empty())));
