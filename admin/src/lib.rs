@@ -94,15 +94,8 @@ impl Admin {
 
     /// Every part whose admin node is alive, with its info (or `not answering`).
     pub fn parts(&self) -> Vec<LivePart> {
-        let mut seen: Vec<(String, u32)> = self
-            .transport
-            .alive_nodes()
+        self.alive_admin_nodes()
             .into_iter()
-            .filter_map(|(pid, name)| name.strip_suffix("/admin").map(|p| (p.to_string(), pid)))
-            .collect();
-        seen.sort();
-        seen.dedup();
-        seen.into_iter()
             .map(|(name, pid)| match self.call(&name, &AdminRequest::Info) {
                 Ok(info) => LivePart {
                     pid,
@@ -168,23 +161,29 @@ impl Admin {
         Err(last)
     }
 
-    /// Names of the parts whose admin node is alive (no call to any of them).
-    fn alive_part_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = self
+    /// The parts whose admin node is alive, by name, with their pid (no call to any of them).
+    fn alive_admin_nodes(&self) -> Vec<(String, u32)> {
+        let mut seen: Vec<(String, u32)> = self
             .transport
             .alive_nodes()
             .into_iter()
-            .filter_map(|(_, name)| name.strip_suffix("/admin").map(str::to_string))
+            .filter_map(|(pid, name)| name.strip_suffix("/admin").map(|p| (p.to_string(), pid)))
             .collect();
-        names.sort();
-        names.dedup();
-        names
+        seen.sort();
+        seen.dedup();
+        seen
     }
 
     /// The configured graph from whichever live part answers first, asking all at once, and the
     /// names of the live parts: a frozen part must not delay a 'stop' sent to another.
     fn quick_graph(&self) -> Result<(Value, Vec<String>), AdminError> {
-        let names = self.alive_part_names();
+        let mut names: Vec<String> = self
+            .alive_admin_nodes()
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect();
+        // Sorted by name: a part seen with two pids (mid-restart) is asked once.
+        names.dedup();
         if names.is_empty() {
             return Err(AdminError::NotFound(format!(
                 "no running parts under prefix '{}'",

@@ -99,6 +99,13 @@ impl AdminServer {
 type ClientPort = iceoryx2::port::client::Client<ipc::Service, Bytes, (), Bytes, ()>;
 type PendingPort = iceoryx2::pending_response::PendingResponse<ipc::Service, Bytes, (), Bytes, ()>;
 
+/// No request sent yet, or no server connected to it when it went out.
+fn unheard(pending: &Option<PendingPort>) -> bool {
+    pending
+        .as_ref()
+        .is_none_or(|p| p.number_of_server_connections() == 0)
+}
+
 /// Asks parts questions. Keeps one client port per part, so repeated calls (`watch`, `top`)
 /// do not reconnect every time.
 pub struct AdminClient {
@@ -124,9 +131,9 @@ impl AdminClient {
         request: &[u8],
         timeout: Duration,
     ) -> Result<Vec<u8>, TransportError> {
-        let name = admin_service(&self.prefix, part);
-        let client = self.client_of(part, &name, request.len())?;
-        let result = self.exchange(&client, &name, request, timeout);
+        let result = self
+            .call_first(&[part.to_string()], request, timeout, |_| true)
+            .map(|(_, answer)| answer);
         if result.is_err() {
             // A part that restarted has a new server: start over with a fresh client next time.
             self.clients.borrow_mut().remove(part);
@@ -174,12 +181,11 @@ impl AdminClient {
             let mut i = 0;
             while i < waiting.len() {
                 let (part, client, pending, name, sent_at) = &mut waiting[i];
-                // As in `exchange`: a fresh client's request reaches only servers already
-                // connected to it, so send again (every 5 ms) until one is.
-                let unheard = pending
-                    .as_ref()
-                    .is_none_or(|p: &PendingPort| p.number_of_server_connections() == 0);
-                if pending.is_none() || (unheard && sent_at.elapsed() > Duration::from_millis(5)) {
+                // A fresh client's request reaches only servers already connected to it, so
+                // send again (every 5 ms) until one is.
+                if pending.is_none()
+                    || (unheard(pending) && sent_at.elapsed() > Duration::from_millis(5))
+                {
                     match send(client, name) {
                         Ok(p) => {
                             *pending = Some(p);
@@ -216,15 +222,28 @@ impl AdminClient {
         if let Some(r) = refused {
             return Ok(r);
         }
-        if !waiting.is_empty() {
-            last = TransportError::Receive {
-                service: admin_service(&self.prefix, "*"),
-                detail: format!(
-                    "no answer from any of {} part(s) within {} ms",
-                    parts.len(),
-                    timeout.as_millis()
-                ),
-            };
+        match waiting.as_slice() {
+            [] => {}
+            [(_, _, pending, name, _)] => {
+                last = TransportError::Receive {
+                    service: name.clone(),
+                    detail: if unheard(pending) {
+                        "no server (part not running?)".into()
+                    } else {
+                        format!("no answer within {} ms", timeout.as_millis())
+                    },
+                };
+            }
+            _ => {
+                last = TransportError::Receive {
+                    service: admin_service(&self.prefix, "*"),
+                    detail: format!(
+                        "no answer from any of {} part(s) within {} ms",
+                        waiting.len(),
+                        timeout.as_millis()
+                    ),
+                };
+            }
         }
         Err(last)
     }
@@ -249,47 +268,5 @@ impl AdminClient {
             .borrow_mut()
             .insert(part.to_string(), c.clone());
         Ok(c)
-    }
-
-    fn exchange(
-        &self,
-        client: &ClientPort,
-        name: &str,
-        request: &[u8],
-        timeout: Duration,
-    ) -> Result<Vec<u8>, TransportError> {
-        let name = name.to_string();
-        let started = Instant::now();
-        let pending = loop {
-            let req = client
-                .loan_slice_uninit(request.len())
-                .map_err(|e| err("loan", &name, e))?;
-            let pending = req
-                .write_from_slice(request)
-                .send()
-                .map_err(|e| err("send", &name, e))?;
-            // The server may not have connected to our fresh client yet: wait for it briefly.
-            if pending.number_of_server_connections() > 0 {
-                break pending;
-            }
-            if started.elapsed() > timeout {
-                return Err(TransportError::Receive {
-                    service: name,
-                    detail: "no server (part not running?)".into(),
-                });
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        };
-        while started.elapsed() < timeout {
-            match pending.receive() {
-                Ok(Some(r)) => return Ok(r.payload().to_vec()),
-                Ok(None) => std::thread::sleep(Duration::from_micros(500)),
-                Err(e) => return Err(err("receive", &name, e)),
-            }
-        }
-        Err(TransportError::Receive {
-            service: name,
-            detail: format!("no answer within {} ms", timeout.as_millis()),
-        })
     }
 }
