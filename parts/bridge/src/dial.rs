@@ -217,14 +217,13 @@ impl Outgoing {
             if h.seq == self.sent_seq[i] {
                 // No news: if the producing part was killed, say so now, as consumers on this
                 // host see it after three producer cycles, instead of after the stale timeout.
-                let now = step_now;
                 if self.gone_sent[i]
-                    || now.saturating_sub(h.stamp_ns) < GONE_CHECK_NS
-                    || now.saturating_sub(self.gone_checked[i]) < GONE_CHECK_NS
+                    || step_now.saturating_sub(h.stamp_ns) < GONE_CHECK_NS
+                    || step_now.saturating_sub(self.gone_checked[i]) < GONE_CHECK_NS
                 {
                     continue;
                 }
-                self.gone_checked[i] = now;
+                self.gone_checked[i] = step_now;
                 if !s.producer_gone() {
                     continue;
                 }

@@ -244,7 +244,7 @@ impl ThreadRunner {
         let mut last_refresh = 0;
         let mut last_stats = 0;
         // The clock is read before each batch of polls, not after a sample is seen: a clock
-        // read costs ~60 ns here, on the path from arrival to reaction. The cycle's time is
+        // read costs ~25 ns here (TSC probes), on the path from arrival to reaction. The cycle's time is
         // then at most one batch (well under a microsecond) before the arrival, far inside
         // any stale timeout.
         let mut now = mono_ns();

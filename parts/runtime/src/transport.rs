@@ -462,12 +462,9 @@ impl ProducerWatch {
         if pid != self.pid {
             self.pid = pid;
             self.gone = false;
+            // None: no such process any more, or no pidfd support; kill(2) below answers
+            // then (it cannot see a zombie, but still sees a reaped process).
             self.fd = pidfd_open(pid);
-            if self.fd.is_none() {
-                // No such process any more (or no pidfd support: then ask kill(2), which
-                // cannot see a zombie, but still sees a reaped process).
-                self.gone = !process_exists(pid);
-            }
         }
         if self.gone {
             return true;
