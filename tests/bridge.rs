@@ -358,24 +358,44 @@ fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
-#[test]
-fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
-    let tmp = tempdir("bridge-stale");
-    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
-    // With a 30 s stale_after only the bridge's stale flag can make the input stale in this test.
+/// The two-host demo with a 30 s `stale_after` on the supervisor's position input, so that in a
+/// test only a bridge's flag can make it stale: plant, controller, supervisor, the ops bridge and
+/// the robot bridge, running until the supervisor has seen a position; with the config and the
+/// robot host's prefix, to start a bridge again.
+fn slow_stale_hosts(tmp: &Path, name: &str) -> (String, String, [Proc; 5]) {
+    let (cfg, _) = two_hosts(tmp, "two.toml", "", "");
     let text = std::fs::read_to_string(&cfg).expect("config").replace(
         "to = \"setpoints.sensor_in.position\"",
         "to = \"setpoints.sensor_in.position\"\nstale_after = \"30s\"",
     );
     std::fs::write(&cfg, text).expect("write");
-    let (pr, po) = (prefix("brs-robot"), prefix("brs-ops"));
-    let _plant = Proc::part(&cfg, "plant", &pr);
-    let _controller = Proc::part(&cfg, "controller", &pr);
-    let supervisor = Proc::part(&cfg, "supervisor", &po);
-    let _ops = Proc::bridge(&cfg, "ops", &po);
-    let robot = Proc::bridge(&cfg, "robot", &pr);
+    let (pr, po) = (
+        prefix(&format!("{name}-robot")),
+        prefix(&format!("{name}-ops")),
+    );
+    let procs = [
+        Proc::part(&cfg, "plant", &pr),
+        Proc::part(&cfg, "controller", &pr),
+        Proc::part(&cfg, "supervisor", &po),
+        Proc::bridge(&cfg, "ops", &po),
+        Proc::bridge(&cfg, "robot", &pr),
+    ];
+    let supervisor = &procs[2];
     assert!(
         supervisor.wait_for("m position=", Duration::from_secs(30)),
+        "{}",
+        supervisor.text()
+    );
+    (cfg, pr, procs)
+}
+
+#[test]
+fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
+    let tmp = tempdir("bridge-stale");
+    // Only the bridge's stale flag can make the input stale in this test.
+    let (cfg, pr, [_plant, _controller, supervisor, _ops, robot]) = slow_stale_hosts(&tmp, "brs");
+    assert!(
+        supervisor.text().contains("position="),
         "{}",
         supervisor.text()
     );
@@ -406,24 +426,8 @@ fn a_dropped_link_marks_remote_inputs_stale_at_once_and_values_resume() {
 #[test]
 fn a_killed_remote_producer_is_stale_on_the_other_host_before_its_timeout() {
     let tmp = tempdir("bridge-gone");
-    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
-    // With a 30 s stale_after only the bridge's gone check can make the input stale here.
-    let text = std::fs::read_to_string(&cfg).expect("config").replace(
-        "to = \"setpoints.sensor_in.position\"",
-        "to = \"setpoints.sensor_in.position\"\nstale_after = \"30s\"",
-    );
-    std::fs::write(&cfg, text).expect("write");
-    let (pr, po) = (prefix("brg-robot"), prefix("brg-ops"));
-    let mut plant = Proc::part(&cfg, "plant", &pr);
-    let _controller = Proc::part(&cfg, "controller", &pr);
-    let supervisor = Proc::part(&cfg, "supervisor", &po);
-    let _ops = Proc::bridge(&cfg, "ops", &po);
-    let _robot = Proc::bridge(&cfg, "robot", &pr);
-    assert!(
-        supervisor.wait_for("m position=", Duration::from_secs(30)),
-        "{}",
-        supervisor.text()
-    );
+    // Only the bridge's gone check can make the input stale here.
+    let (_, _, [mut plant, _controller, supervisor, _ops, _robot]) = slow_stale_hosts(&tmp, "brg");
     let before = supervisor.text().len();
     let killed = Instant::now();
     kill(plant.child.id() as i32, libc::SIGKILL);

@@ -8,7 +8,9 @@
 //! `launch.rs`; the bridge's link loss and restart in `bridge.rs`; a module that errors or panics
 //! under each supervisor policy in `launch.rs` and the runtime's unit tests. These tests add the
 //! default system's five parts. Latencies are printed (`--nocapture`) for docs/reliability.md,
-//! never asserted: CI machines are too loaded for time limits.
+//! never asserted as targets: CI machines are too loaded for time limits. The one bound checked
+//! tells two mechanisms apart: a client that waits for a frozen part takes at least its 1.5 s
+//! admin timeout, one that does not answers in a fraction of that.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -434,15 +436,7 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
         "guard never saw the dialog:\n{}",
         run.text()
     );
-    let said = mca()
-        .args(["say", "bring me the plate", "--prefix", &p])
-        .output()
-        .expect("mca say");
-    assert!(
-        said.status.success(),
-        "{}",
-        String::from_utf8_lossy(&said.stderr)
-    );
+    say(&p, "bring me the plate");
     let moving = until(Duration::from_secs(30), || {
         arm_speed(&a).is_some_and(|v| v > 0.05)
     });
@@ -501,15 +495,7 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
     );
     // The CLI's 'stop' reaches the guard too (a second stop while stopped counts again).
     let stops1 = guard_out(&a).expect("guard")["stops"];
-    let said = mca()
-        .args(["say", "stop", "--prefix", &p])
-        .output()
-        .expect("mca say");
-    assert!(
-        said.status.success(),
-        "{}",
-        String::from_utf8_lossy(&said.stderr)
-    );
+    say(&p, "stop");
     let counted = until(Duration::from_secs(10), || {
         guard_out(&a).is_some_and(|g| g["stops"] > stops1)
     });
@@ -730,5 +716,18 @@ stale_after = "10s"
     println!(
         "killed 1 kHz producer: its consumer's input stale {:.2} ms after SIGKILL (three producer cycles = 3 ms, plus one consumer cycle)",
         (stale_ns - killed_ns) as f64 / 1e6
+    );
+}
+
+/// `mca say TEXT` to the system of `prefix`; it must succeed.
+fn say(prefix: &str, text: &str) {
+    let said = mca()
+        .args(["say", text, "--prefix", prefix])
+        .output()
+        .expect("mca say");
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
     );
 }
