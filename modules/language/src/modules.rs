@@ -156,23 +156,6 @@ pub fn register(r: &mut Registry) -> Result<(), RegistryError> {
     })
 }
 
-/// The `language.dfa` sensor_in element names, in order: the symbol block, the contact
-/// block ([`SYMBOL_IN`] is both, what `language.from_tactile` sends) and the letter block.
-pub const DFA_IN: [&str; 13] = [
-    "symbol",
-    "symbol_seq",
-    "pressure",
-    "speed",
-    "length",
-    "direction",
-    "angle",
-    "contacts",
-    "x",
-    "y",
-    "contact_pressure",
-    "letter",
-    "letter_seq",
-];
 /// The first 11 elements of [`DFA_IN`]: what `language.from_tactile` produces.
 pub const SYMBOL_IN: [&str; 11] = [
     "symbol",
@@ -189,6 +172,29 @@ pub const SYMBOL_IN: [&str; 11] = [
 ];
 /// The letter block of [`DFA_IN`]: what `language.from_handwriting` produces.
 pub const LETTER_IN: [&str; 2] = ["letter", "letter_seq"];
+/// The `language.dfa` sensor_in element names, in order: the symbol block, the contact
+/// block ([`SYMBOL_IN`] is both, what `language.from_tactile` sends) and the letter block
+/// ([`LETTER_IN`]); built from the two so they cannot drift apart.
+pub const DFA_IN: [&str; 13] = concat_names(SYMBOL_IN, LETTER_IN);
+
+/// `a` then `b`, at compile time (`C` must be their summed length).
+const fn concat_names<const A: usize, const B: usize, const C: usize>(
+    a: [&'static str; A],
+    b: [&'static str; B],
+) -> [&'static str; C] {
+    assert!(A + B == C, "the concatenation has the wrong length");
+    let mut out = [""; C];
+    let mut i = 0;
+    while i < A {
+        out[i] = a[i];
+        i += 1;
+    }
+    while i < C {
+        out[i] = b[i - A];
+        i += 1;
+    }
+    out
+}
 /// The `language.dfa` control_out element names, in order.
 pub const DFA_OUT: [&str; 13] = [
     "command",
