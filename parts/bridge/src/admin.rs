@@ -179,7 +179,8 @@ pub fn serve_loop(served: Served, transport: Transport, stop: Arc<AtomicBool>) {
         if let Err(e) = r {
             tracing::debug!("admin: {e}");
         }
-        std::thread::sleep(Duration::from_millis(5));
+        // Woken by each request; the timeout only bounds how late the stop flag is seen.
+        server.wait(Duration::from_millis(20));
     }
 }
 

@@ -290,6 +290,9 @@ impl PartView {
     }
 }
 
+/// The admin thread sleeps at most this long between looks at the part's stop flag.
+const STOP_CHECK: Duration = Duration::from_millis(20);
+
 /// Serves admin requests for a part until `stop` is set (runs on its own thread).
 pub fn serve(view: PartView, transport: Transport, stop: Arc<AtomicBool>) {
     let server = match AdminServer::new(&transport, &view.part) {
@@ -310,6 +313,6 @@ pub fn serve(view: PartView, transport: Transport, stop: Arc<AtomicBool>) {
         if let Err(e) = r {
             tracing::debug!("admin: {e}");
         }
-        std::thread::sleep(Duration::from_millis(2));
+        server.wait(STOP_CHECK);
     }
 }

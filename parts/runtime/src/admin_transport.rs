@@ -3,6 +3,8 @@
 
 use std::time::{Duration, Instant};
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
@@ -51,11 +53,34 @@ fn open(
         .map_err(|e| err("request-response service", name, e))
 }
 
+/// The event a client rings after each request, so the part's admin thread sleeps until it is
+/// asked. Polling for requests every 2 ms woke it 500 times a second, and each wake-up took a
+/// core from the part's spinning threads: it was most of `mca bench edge`'s p99 (8 B: 1.65x
+/// raw with it, 1.2x without).
+fn open_wake(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError> {
+    let wake = format!("{name}/wake");
+    let sn = ServiceName::new(&wake).map_err(|e| err("service name", &wake, e))?;
+    node.service_builder(&sn)
+        .event()
+        // Every admin tool, GUI and bridge that talks to this part holds one notifier.
+        .max_notifiers(64)
+        .max_listeners(4)
+        .open_or_create()
+        .map_err(|e| err("event service", &wake, e))
+}
+
+/// How often the admin thread looks for requests when it has no wake-up event to wait on.
+const POLL_WITHOUT_WAKE: Duration = Duration::from_millis(2);
+
 /// Answers admin requests of one part.
 pub struct AdminServer {
     _node: Node<ipc::Service>,
     server: Server<ipc::Service, Bytes, (), Bytes, ()>,
     name: String,
+    wake: Option<Listener<ipc::Service>>,
 }
 
 impl AdminServer {
@@ -68,11 +93,35 @@ impl AdminServer {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| err("server", &name, e))?;
+        // Without the event the part still answers, only by polling.
+        let wake = match open_wake(&node, &name).and_then(|f| {
+            f.listener_builder()
+                .create()
+                .map_err(|e| err("listener", &name, e))
+        }) {
+            Ok(l) => Some(l),
+            Err(e) => {
+                tracing::warn!("admin requests are polled: {e}");
+                None
+            }
+        };
         Ok(AdminServer {
             _node: node,
             server,
             name,
+            wake,
         })
+    }
+
+    /// Sleeps until a client rings or `timeout` passes (then the caller looks at its stop flag).
+    pub fn wait(&self, timeout: Duration) {
+        let woke = self
+            .wake
+            .as_ref()
+            .is_some_and(|l| l.timed_wait(|_| {}, timeout).is_ok());
+        if !woke {
+            std::thread::sleep(POLL_WITHOUT_WAKE.min(timeout));
+        }
     }
 
     /// Handles every waiting request with `handle`; returns how many were answered.
@@ -97,6 +146,12 @@ impl AdminServer {
 }
 
 type ClientPort = iceoryx2::port::client::Client<ipc::Service, Bytes, (), Bytes, ()>;
+
+/// The ports a client holds for one part: its request port and the bell of its admin thread.
+struct PartPorts {
+    client: ClientPort,
+    wake: Option<Notifier<ipc::Service>>,
+}
 type PendingPort = iceoryx2::pending_response::PendingResponse<ipc::Service, Bytes, (), Bytes, ()>;
 
 /// No request sent yet, or no server connected to it when it went out.
@@ -111,7 +166,7 @@ fn unheard(pending: &Option<PendingPort>) -> bool {
 pub struct AdminClient {
     node: Node<ipc::Service>,
     prefix: String,
-    clients: std::cell::RefCell<std::collections::HashMap<String, std::rc::Rc<ClientPort>>>,
+    clients: std::cell::RefCell<std::collections::HashMap<String, std::rc::Rc<PartPorts>>>,
 }
 
 impl AdminClient {
@@ -159,15 +214,20 @@ impl AdminClient {
             service: admin_service(&self.prefix, "*"),
             detail: "no part to ask".into(),
         };
-        let send = |client: &ClientPort, name: &str| {
-            client
+        let send = |ports: &PartPorts, name: &str| {
+            let sent = ports
+                .client
                 .loan_slice_uninit(request.len())
                 .map_err(|e| err("loan", name, e))
                 .and_then(|r| {
                     r.write_from_slice(request)
                         .send()
                         .map_err(|e| err("send", name, e))
-                })
+                })?;
+            if let Some(w) = &ports.wake {
+                let _ = w.notify();
+            }
+            Ok(sent)
         };
         let mut waiting = Vec::new();
         for part in parts {
@@ -253,7 +313,7 @@ impl AdminClient {
         part: &str,
         name: &str,
         len: usize,
-    ) -> Result<std::rc::Rc<ClientPort>, TransportError> {
+    ) -> Result<std::rc::Rc<PartPorts>, TransportError> {
         if let Some(c) = self.clients.borrow().get(part) {
             return Ok(c.clone());
         }
@@ -263,10 +323,58 @@ impl AdminClient {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| err("client", name, e))?;
-        let c = std::rc::Rc::new(c);
+        // Without the bell the request is still answered, at the part's next look.
+        let wake = open_wake(&self.node, name)
+            .and_then(|f| {
+                f.notifier_builder()
+                    .create()
+                    .map_err(|e| err("notifier", name, e))
+            })
+            .ok();
+        let c = std::rc::Rc::new(PartPorts { client: c, wake });
         self.clients
             .borrow_mut()
             .insert(part.to_string(), c.clone());
         Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use super::*;
+
+    #[test]
+    fn a_request_wakes_an_admin_thread_that_sleeps_long() {
+        let prefix = format!("mca-ut-wake-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let stop = Arc::new(AtomicBool::new(false));
+        let (t2, stop2) = (t.clone(), stop.clone());
+        let server = std::thread::spawn(move || {
+            let server = AdminServer::new(&t2, "p").expect("server");
+            let mut answered = 0;
+            while !stop2.load(Ordering::Relaxed) {
+                answered += server
+                    .serve(|req| req.iter().rev().copied().collect())
+                    .expect("serve");
+                // Far longer than the calls below wait: only the client's bell can wake it.
+                server.wait(Duration::from_secs(60));
+            }
+            answered
+        });
+        let client = AdminClient::new(&t).expect("client");
+        for req in [&b"abc"[..], b"second, while it sleeps"] {
+            let answer = client
+                .call("p", req, Duration::from_secs(10))
+                .expect("answered");
+            assert_eq!(answer, req.iter().rev().copied().collect::<Vec<u8>>());
+        }
+        stop.store(true, Ordering::Relaxed);
+        // One more request rings the bell, so the thread sees the stop flag (and leaves it
+        // unanswered).
+        let _ = client.call("p", b"bye", Duration::from_millis(200));
+        assert!(server.join().expect("server thread") >= 2);
     }
 }
