@@ -195,15 +195,25 @@ impl Admin {
                 part: "*".into(),
                 detail: e.to_string(),
             })?;
-        let is_ok = |b: &[u8]| serde_json::from_slice::<AdminResponse>(b).is_ok_and(|r| r.ok);
+        // The accepted answer is kept as parsed; only a refusal is parsed again below.
+        let accepted = std::cell::RefCell::new(None);
+        let is_ok = |b: &[u8]| match serde_json::from_slice::<AdminResponse>(b) {
+            Ok(r) if r.ok => {
+                *accepted.borrow_mut() = Some(r);
+                true
+            }
+            _ => false,
+        };
         let (part, answer) = self
             .client
             .call_first(&names, &bytes, self.timeout, is_ok)?;
-        let resp: AdminResponse =
-            serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
+        let resp: AdminResponse = match accepted.into_inner() {
+            Some(r) => r,
+            None => serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
                 part: part.clone(),
                 detail: e.to_string(),
-            })?;
+            })?,
+        };
         if resp.ok {
             Ok((resp.data, names))
         } else {
