@@ -312,6 +312,44 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
 }
 
 #[test]
+fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
+    let tmp = tempdir("bridge-oneway");
+    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
+    // Without the setpoint edge everything crosses robot -> ops: robot's bridge dials and does
+    // not listen, ops's listens and does not dial, so ops's listing can only come back over the
+    // link robot dialled.
+    let text = std::fs::read_to_string(&cfg).expect("config");
+    let setpoint =
+        "[[edges]]\nfrom = \"setpoints.control_out.setpoint\"\nto = \"axis.control_in.setpoint\"\n";
+    assert!(
+        text.contains(setpoint),
+        "the setpoint edge moved in the demo config"
+    );
+    std::fs::write(&cfg, text.replace(setpoint, "")).expect("write config");
+    let (pr, po) = (prefix("brow-robot"), prefix("brow-ops"));
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "15"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "14"]);
+    let on_robot = wait_listed(
+        &pr,
+        &[("plant", "robot", false), ("supervisor", "ops", true)],
+    );
+    let on_ops = wait_listed(
+        &po,
+        &[("supervisor", "ops", false), ("plant", "robot", true)],
+    );
+    let (code, out) = ops.finish(Duration::from_secs(60));
+    let (rcode, rout) = robot.finish(Duration::from_secs(60));
+    assert!(
+        on_robot.is_ok(),
+        "robot lists: {on_robot:?}\n{out}\n---\n{rout}"
+    );
+    assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
+    assert_eq!(code, Some(0), "{out}");
+    assert_eq!(rcode, Some(0), "{rout}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
 fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     let tmp = tempdir("bridge-restart");
     let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");

@@ -1,7 +1,9 @@
 //! The bridge in the admin tool: `mca admin ls` on one host lists every host's parts.
 //!
 //! Every second the bridge lists its own host's parts (as `mca admin ls --json` would) and its
-//! diallers send that listing to each peer in a `Parts` frame whenever it changed. The bridge
+//! diallers send that listing to each peer in a `Parts` frame whenever it changed; to a peer it
+//! does not dial (it only receives from it), the listing goes back over the link that peer
+//! dialled. The bridge
 //! serves an admin service under the part name `bridge` like any part; its `info` answer carries
 //! the listings received from the peers under `remote`, which the admin client adds to its list,
 //! each part marked with its host. A peer whose link is down keeps its last listing, marked

@@ -150,7 +150,14 @@ pub struct Outgoing {
     buf: Vec<u8>,
     stats: Arc<LinkStats>,
     listings: Arc<Listings>,
+    /// The peer host, and the frames it sends back: its part listing when it does not dial us.
+    peer: String,
+    back: FrameReader,
+    last_read_back: u64,
 }
+
+/// How often the connection is read for what the peer sent back (listings change rarely).
+const READ_BACK_NS: u64 = 100_000_000;
 
 impl Outgoing {
     /// Subscribes to the direction's edges and opens readers of its blackboards, under
@@ -185,6 +192,9 @@ impl Outgoing {
             buf: Vec::with_capacity(1024),
             stats,
             listings,
+            peer: dir.to.clone(),
+            back: FrameReader::new(),
+            last_read_back: 0,
         })
     }
 
@@ -196,6 +206,8 @@ impl Outgoing {
         self.sent_version.fill(u64::MAX);
         self.sent_listing = 0;
         self.last_write = mono_ns();
+        self.back = FrameReader::new();
+        self.last_read_back = 0;
     }
 
     /// Sends what is new; returns whether a sample or version went out, or why the
@@ -271,7 +283,30 @@ impl Outgoing {
             send(conn, &Message::Heartbeat, &mut self.buf).map_err(lost)?;
             self.last_write = now;
         }
+        if now - self.last_read_back > READ_BACK_NS {
+            self.last_read_back = now;
+            self.read_back(conn)?;
+        }
         Ok(any)
+    }
+
+    /// Takes what the peer sent back on this connection: only its part listing (and heartbeats)
+    /// may come this way; anything else closes the connection. The socket blocks for writes (a
+    /// blocked write is how a slow link drops samples), so it is non-blocking only meanwhile.
+    fn read_back(&mut self, conn: &mut dyn Conn) -> Result<(), String> {
+        let io = |e: std::io::Error| e.to_string();
+        conn.socket().set_nonblocking(true).map_err(io)?;
+        let r = loop {
+            match self.back.next(conn) {
+                Ok(Message::Parts { json }) => self.listings.set_remote(&self.peer, &json),
+                Ok(Message::Heartbeat) => {}
+                Ok(m) => break Err(format!("unexpected {} frame from the peer", m.kind())),
+                Err(ReadError::Timeout) => break Ok(()),
+                Err(e) => break Err(e.to_string()),
+            }
+        };
+        conn.socket().set_nonblocking(false).map_err(io)?;
+        r
     }
 
     /// Connects to publishers that appeared since the last call.

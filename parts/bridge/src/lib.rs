@@ -213,7 +213,7 @@ pub fn run(
             Box::new(move || listen::accept_loop(listener, system, me, slots, tls, stop)),
         )?);
     }
-    if !plan.outgoing.is_empty() {
+    if !peers.is_empty() {
         let (prefix, listings, stop) = (prefix.to_string(), listings.clone(), stop.clone());
         threads.push(spawn(
             "admin-list".into(),

@@ -229,6 +229,11 @@ pub struct Incoming {
     last_rx: u64,
     stats: Arc<LinkStats>,
     listings: Arc<Listings>,
+    /// Send this host's part listing back to the peer, which has no link of ours to learn it
+    /// from (this host does not dial it).
+    pub answer_listing: bool,
+    sent_listing: u64,
+    buf: Vec<u8>,
 }
 
 /// Frames handled per step at most, so the sending side gets its turn on a busy link.
@@ -263,6 +268,9 @@ impl Incoming {
             last_rx: 0,
             stats,
             listings,
+            answer_listing: false,
+            sent_listing: 0,
+            buf: Vec::new(),
         })
     }
 
@@ -272,6 +280,7 @@ impl Incoming {
             tracing::warn!(peer = %self.peer, "cannot make the link socket non-blocking: {e}");
         }
         self.last_rx = mono_ns();
+        self.sent_listing = 0;
     }
 
     /// Handles the frames that arrived; returns whether any did, or why the link is down.
@@ -302,7 +311,26 @@ impl Incoming {
                 Err(e) => return Err(e.to_string()),
             }
         }
+        if self.answer_listing
+            && let Some((n, json)) = self.listings.local_since(self.sent_listing)
+        {
+            self.send_back(link, &Message::Parts { json })?;
+            self.sent_listing = n;
+        }
         Ok(got)
+    }
+
+    /// Writes one frame back to the peer. The socket is non-blocking for reads, but a frame cut
+    /// off by a full send buffer would corrupt the stream, so the write blocks (bounded by the
+    /// peer timeout).
+    fn send_back(&mut self, link: &mut Accepted, msg: &Message<'_>) -> Result<(), String> {
+        let io = |e: std::io::Error| format!("cannot send our part listing: {e}");
+        let sock = link.conn.socket();
+        sock.set_write_timeout(Some(PEER_TIMEOUT)).map_err(io)?;
+        sock.set_nonblocking(false).map_err(io)?;
+        let sent = send(&mut *link.conn, msg, &mut self.buf).map_err(io);
+        link.conn.socket().set_nonblocking(true).map_err(io)?;
+        sent
     }
 
     /// The link dropped: the last value of every edge is republished stale, the peer's parts

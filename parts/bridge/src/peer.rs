@@ -90,7 +90,7 @@ impl PeerLink {
                 )?),
                 None => None,
             };
-            let inc = match &self.incoming {
+            let mut inc = match &self.incoming {
                 Some((dir, stats, _)) => Some(Incoming::new(
                     &node,
                     dir,
@@ -101,6 +101,10 @@ impl PeerLink {
                 )?),
                 None => None,
             };
+            // A peer we do not dial learns our parts from the link it dialled.
+            if let Some(i) = inc.as_mut() {
+                i.answer_listing = out.is_none();
+            }
             Ok::<_, String>((node, out, inc))
         })();
         let (_node, mut out, mut inc) = match made {
@@ -160,6 +164,10 @@ impl PeerLink {
                     Ok(t) => traffic |= t,
                     Err(why) => {
                         conn = None;
+                        // Its listing came over this link alone: list its parts unreachable.
+                        if self.incoming.is_none() {
+                            self.listings.peer_down(&self.peer);
+                        }
                         if let Some((_, _, d)) = &self.outgoing {
                             let _ = d.lost.send(why);
                         }
