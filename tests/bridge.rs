@@ -349,6 +349,81 @@ fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+/// The pattern reader's sensor output (`version`, `torn`) on one host, once it has read.
+fn pattern_seen(prefix: &str) -> Option<(f64, f64)> {
+    let out = mca()
+        .args(["admin", "show", "pr", "--json", "--prefix", prefix])
+        .output()
+        .ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    let so = v["edges"]["sensor_out"].as_array()?;
+    let get = |n: &str| so.iter().find(|e| e["name"] == n)?["value"].as_f64();
+    Some((get("version")?, get("torn")?))
+}
+
+#[test]
+fn a_remote_blackboard_keeps_its_writers_version_numbers() {
+    let tmp = tempdir("bridge-bbver");
+    let (pa, pb) = (free_port(), free_port());
+    // The writer puts its version number into every word of each version; the reader on the
+    // other host counts versions whose words disagree with their number as torn. With the
+    // bridge renumbering versions, every one after the first dropped version would be torn.
+    let cfg = tmp.join("bbver.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            r#"[system]
+name = "bbver"
+[hosts.a]
+address = "127.0.0.1:{pa}"
+[hosts.b]
+address = "127.0.0.1:{pb}"
+[parts.w]
+host = "a"
+[parts.w.threads.main]
+cycle = "1ms"
+[parts.r]
+host = "b"
+[parts.r.threads.main]
+cycle = "10ms"
+[modules.pw]
+type = "blackboard.pattern_writer"
+part = "w"
+params = {{ size = 65536 }}
+[modules.pr]
+type = "blackboard.pattern_reader"
+part = "r"
+[blackboards.pat]
+writer = "pw.area"
+readers = ["pr.area"]
+"#
+        ),
+    )
+    .expect("write config");
+    let cfg = cfg.display().to_string();
+    let (pra, prb) = (prefix("brbv-a"), prefix("brbv-b"));
+    let a = Launch::start(&cfg, &pra, &["--host", "a", "--duration", "12"]);
+    let b = Launch::start(&cfg, &prb, &["--host", "b", "--duration", "11"]);
+    // At 1 kHz and 64 KiB the reader at 100 Hz skips most versions.
+    let until = Instant::now() + Duration::from_secs(10);
+    let mut seen = None;
+    while Instant::now() < until {
+        seen = pattern_seen(&prb);
+        if seen.is_some_and(|(v, _)| v > 2000.0) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (code, out) = b.finish(Duration::from_secs(60));
+    let (acode, aout) = a.finish(Duration::from_secs(60));
+    let (version, torn) = seen.unwrap_or_else(|| panic!("no reading\n{out}\n---\n{aout}"));
+    assert!(version > 2000.0, "version {version}\n{out}\n---\n{aout}");
+    assert_eq!(torn, 0.0, "versions torn on the reader's host\n{out}");
+    assert_eq!(code, Some(0), "{out}");
+    assert_eq!(acode, Some(0), "{aout}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
 #[test]
 fn killed_bridge_is_restarted_by_the_launcher_and_values_resume() {
     let tmp = tempdir("bridge-restart");

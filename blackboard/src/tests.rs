@@ -70,6 +70,31 @@ fn versions_count_from_one_and_carry_the_content() -> TestResult {
 }
 
 #[test]
+fn publish_as_keeps_another_writers_numbers_and_stamp() -> TestResult {
+    let p = prefix("as");
+    let set = BlackboardSet::new(&p)?;
+    let mut w = set.writer("b", 64)?;
+    let mut r = set.reader("b")?;
+    // A bridge republishing versions 7 and 12 of a remote writer (8-11 dropped by the link).
+    let stamp = crate::header::monotonic_ns().saturating_sub(2_000_000_000);
+    w.publish_as(7, stamp, &mut |a| pattern::fill(a, 7))?;
+    w.publish_as(12, stamp, &mut |a| pattern::fill(a, 12))?;
+    let view = r.latest().expect("version 12");
+    assert_eq!(view.version, 12);
+    assert_eq!(
+        pattern::check(view.bytes),
+        Some(12),
+        "content matches its number"
+    );
+    assert!(view.age >= Duration::from_secs(2), "age {:?}", view.age);
+    assert_eq!(w.version(), 12);
+    assert_eq!(w.write(&mut |a| pattern::fill(a, 13))?, 13, "counts on");
+    assert!(w.publish_as(0, stamp, &mut |_| {}).is_err(), "0 means none");
+    assert_eq!(r.latest().map(|v| v.version), Some(13));
+    Ok(())
+}
+
+#[test]
 fn age_measures_time_since_publication() -> TestResult {
     let p = prefix("age");
     let set = BlackboardSet::new(&p)?;

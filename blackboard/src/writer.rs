@@ -55,7 +55,7 @@ impl Writer {
     /// Publishes a new version: `fill` writes the area in place (older bytes unspecified).
     #[inline]
     pub fn publish(&mut self, fill: &mut dyn FnMut(&mut [u8])) -> Result<u64, BlackboardError> {
-        self.send(false, fill)
+        self.send(self.version + 1, None, false, fill)
     }
 
     /// Publishes a new version starting from a copy of the previous one.
@@ -63,16 +63,38 @@ impl Writer {
         &mut self,
         fill: &mut dyn FnMut(&mut [u8]),
     ) -> Result<u64, BlackboardError> {
-        self.send(true, fill)
+        self.send(self.version + 1, None, true, fill)
     }
 
+    /// Publishes a version under another writer's number and stamp (CLOCK_MONOTONIC ns of this
+    /// host): a bridge republishes a remote writer's versions, so readers here see that writer's
+    /// numbers (versions the link dropped stay skipped) and ages. Version 0 means "none yet" to
+    /// readers and is refused. Later [`Writer::publish`] calls count on from `version`.
+    pub fn publish_as(
+        &mut self,
+        version: u64,
+        stamp_ns: u64,
+        fill: &mut dyn FnMut(&mut [u8]),
+    ) -> Result<u64, BlackboardError> {
+        if version == 0 {
+            return Err(BlackboardError::Send {
+                name: self.name.clone(),
+                version,
+                detail: "version 0 is not a version".into(),
+            });
+        }
+        self.send(version, Some(stamp_ns), false, fill)
+    }
+
+    /// Sends `version`, stamped `stamp_ns` or, without one, when `fill` is done.
     #[inline]
     fn send(
         &mut self,
+        version: u64,
+        stamp_ns: Option<u64>,
         copy_previous: bool,
         fill: &mut dyn FnMut(&mut [u8]),
     ) -> Result<u64, BlackboardError> {
-        let version = self.version + 1;
         let fail = |e: &dyn core::fmt::Debug| BlackboardError::Send {
             name: self.name.clone(),
             version,
@@ -105,7 +127,7 @@ impl Writer {
         *sample.user_header_mut() = BoardHeader {
             magic: MAGIC,
             version,
-            stamp_ns: monotonic_ns(),
+            stamp_ns: stamp_ns.unwrap_or_else(monotonic_ns),
             size: self.size as u64,
         };
         // SAFETY: every byte is initialised (see above).

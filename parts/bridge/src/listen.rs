@@ -10,10 +10,10 @@
 //! without waiting for `stale_after`.
 //!
 //! Blackboards: a version that arrives is published whole through this host's writer of that
-//! blackboard, so readers here see it as from a local writer. Version numbers and stamps are
-//! that writer's own (versions count from 1 on each host, the stamp is the time of receipt):
-//! readers only compare versions of one writer and ask for the age, which then includes the
-//! network. A blackboard has no stale flag; when the link drops its last version stays.
+//! blackboard, under the remote writer's version number and restamped like an edge sample, so
+//! readers here see the remote writer's numbers (a version the link dropped is skipped, as a
+//! slow local reader skips one) and ages that include the network. A blackboard has no stale
+//! flag; when the link drops its last version stays.
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::Arc;
@@ -408,8 +408,8 @@ fn handle(
         }
         Message::Board {
             board,
-            version: _,
-            age_ns: _,
+            version,
+            age_ns,
             bytes,
         } => {
             let (Some(w), Some(b)) = (
@@ -429,8 +429,13 @@ fn handle(
                     b.size
                 ));
             }
-            // Version numbers and stamps are this host's writer's own (see the module doc).
-            if let Err(err) = w.publish(&mut |area| area.copy_from_slice(&bytes)) {
+            if version == 0 {
+                return Err(format!("blackboard '{}' version 0", b.name));
+            }
+            // The remote writer's version number; its stamp restamped as an edge sample's.
+            let stamp = now.saturating_sub(age_ns).max(1);
+            if let Err(err) = w.publish_as(version, stamp, &mut |area| area.copy_from_slice(&bytes))
+            {
                 tracing::warn!("{err}");
             }
             stats.samples.fetch_add(1, Ordering::Relaxed);
