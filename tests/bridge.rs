@@ -49,6 +49,7 @@ fn tls_lines(dir: &Path, host: &str) -> String {
 struct Proc {
     child: Child,
     lines: Arc<Mutex<Vec<String>>>,
+    prefix: Option<String>,
 }
 
 impl Proc {
@@ -87,7 +88,16 @@ impl Proc {
                 }
             });
         }
-        Proc { child, lines }
+        let prefix = args
+            .iter()
+            .position(|a| *a == "--prefix")
+            .and_then(|i| args.get(i + 1))
+            .map(|p| p.to_string());
+        Proc {
+            child,
+            lines,
+            prefix,
+        }
     }
 
     fn text(&self) -> String {
@@ -137,6 +147,13 @@ impl Drop for Proc {
         }
         let _ = self.child.kill();
         let _ = self.child.wait();
+        // Only removes anything once the last process of this prefix is gone, so the other
+        // processes of a test keep theirs.
+        if let Some(p) = &self.prefix
+            && let Ok(t) = mca_runtime::Transport::new(p)
+        {
+            t.remove_idle_leftovers();
+        }
     }
 }
 
@@ -712,4 +729,50 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         robot.text()
     );
     let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
+    let child = mca()
+        .args([
+            "bench", "bridge", "--json", "--rounds", "200", "--warmup", "20",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting mca");
+    let pid = child.id();
+    let out = child.wait_with_output().expect("mca bench bridge");
+    // 2 means "ran, targets not met": timings are the benchmark's business, not this test's.
+    assert!(
+        matches!(out.status.code(), Some(0 | 2)),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
+    assert_eq!(cases, ["64B", "64KiB"]);
+    for l in &lines {
+        // Two alternations of 200 measured round trips each, on both sides.
+        assert_eq!(
+            (l["samples"].as_u64(), l["baseline_samples"].as_u64()),
+            (Some(400), Some(400)),
+            "{l}"
+        );
+        for k in ["p50_ns", "baseline_p50_ns", "ratio_p50", "ratio_throughput"] {
+            assert!(l[k].as_f64().is_some_and(|v| v > 0.0), "{k} in {l}");
+        }
+    }
+    assert!(
+        lines[0]["target_ratio_throughput"].is_null(),
+        "64 B has no throughput target"
+    );
+    assert_eq!(lines[1]["target_ratio_throughput"].as_f64(), Some(0.8));
+    for host in ["a", "b"] {
+        let p = format!("bench-bridge64-{pid}-{host}");
+        assert!(shm_files(&p).is_empty(), "{:?}", shm_files(&p));
+    }
 }

@@ -248,6 +248,7 @@ impl ThreadRunner {
         // then at most one batch (well under a microsecond) before the arrival, far inside
         // any stale timeout.
         let mut now = mono_ns();
+        let yield_after = self.plan.spin_ns;
         while !self.stop.load(Ordering::Relaxed) {
             // A tight poll of the subscribers only: the latency of this path is the time to
             // notice a sample, so nothing else runs between two looks.
@@ -273,9 +274,15 @@ impl ThreadRunner {
                 now = end;
             } else {
                 now = mono_ns();
-                if now - last_input > IDLE_SPIN_NS {
+                let idle = now - last_input;
+                if idle > IDLE_SPIN_NS {
                     std::thread::sleep(Duration::from_micros(200));
                     now = mono_ns();
+                } else if idle > yield_after {
+                    // Past the thread's `spin`, other threads on this core (a bridge, the
+                    // producer) get their turn between two batches; with none it costs a
+                    // system call.
+                    std::thread::yield_now();
                 }
             }
             if now - last_housekeeping > HOUSEKEEPING_NS {

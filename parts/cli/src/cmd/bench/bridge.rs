@@ -1,8 +1,8 @@
 //! `mca bench bridge`: ping-pong over raw TCP (TCP_NODELAY, loopback, two processes) against the
-//! same ping-pong between two processes on two simulated hosts (own iceoryx2 prefixes) carried by
-//! two bridges (plain TCP on loopback), for 64 B and 64 KiB samples. The two ends publish and
-//! subscribe the very services parts `ping` and `echo` of that config would (`EdgePublisher`,
-//! `EdgeSubscriber`), but without the part cycle loop: this measures what the bridge adds.
+//! same ping-pong between two parts on two simulated hosts (own iceoryx2 prefixes) carried by
+//! two bridges (plain TCP on loopback), for 64 B and 64 KiB samples: `bench.ping` and
+//! `bench.echo`, as in `mca bench edge`, in input-triggered threads that yield the core between
+//! polls (`spin = "0us"`), since four pollers share two cores here.
 //!
 //! Latency is one way (round trip / 2). Throughput is the ping-pong's payload rate: bytes carried
 //! in both directions over the summed round-trip time. Targets: `ratio_p50` <= 1.10,
@@ -11,17 +11,16 @@
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use mca_core::EdgeKind;
-use mca_runtime::Transport;
 use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
-use mca_runtime::wiring::service_name;
+use mca_runtime::{RunOptions, run_part};
 
-use super::{emit, ping_echo_toml, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, ping_echo_toml, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -103,116 +102,72 @@ address = "127.0.0.1:{pb}"
 host = "a"
 [parts.ping.threads.main]
 cycle = "input"
+spin = "0us"
 [parts.echo]
 host = "b"
 [parts.echo.threads.main]
 cycle = "input"
+spin = "0us"
 "#
     ) + &ping_echo_toml(width, rounds))
 }
 
-/// The echo end of the bridged case: answers each new sample on `ping.control_out` with a copy on
-/// `echo.sensor_out`, under the service names a part would use.
-pub fn edge_echo(a: EdgeEchoArgs) -> anyhow::Result<ExitCode> {
-    let stop = mca_runtime::rawbench::stop_flag();
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
-    let t = Transport::new(&a.prefix)?;
-    let node = t.node("bench-edge-echo")?;
-    let mut sub = node.subscriber(&service_name(
-        &a.prefix,
-        SYSTEM,
-        "ping",
-        EdgeKind::ControlOut,
-    ))?;
-    let mut publ = node.publisher(
-        &service_name(&a.prefix, SYSTEM, "echo", EdgeKind::SensorOut),
-        a.width,
-    )?;
-    let mut last = 0;
-    let mut refreshed = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        sub.poll()?;
-        sub.release();
-        if let (Some(h), Some(v)) = (sub.header(), sub.values())
-            && h.seq != last
-        {
-            last = h.seq;
-            publ.send(v, mono_ns())?;
-        } else {
-            std::thread::yield_now();
-        }
-        if refreshed.elapsed() > Duration::from_millis(100) {
-            refreshed = Instant::now();
-            sub.refresh();
-            publ.refresh();
-        }
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-#[derive(clap::Args, Debug)]
-pub struct EdgeEchoArgs {
-    #[arg(long)]
-    prefix: String,
-    #[arg(long)]
-    width: usize,
-}
-
-const SYSTEM: &str = "bench-bridge";
-
+/// The bridged case: `bench.ping` in part `ping` on host a (in this process), `bench.echo` in
+/// part `echo` on host b (its own process), one bridge per host.
 fn bridge_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
     let width = bytes / 8;
     let dir = std::env::temp_dir().join(format!("mca-bench-bridge-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("bridge-{bytes}.toml"));
-    std::fs::write(&path, config(width, a.rounds + a.warmup)?)?;
+    // No limit on the ping side: a round lost while the links come up must not leave the run
+    // one short.
+    std::fs::write(&path, config(width, 0)?)?;
     let path_s = path.display().to_string();
-    // Two simulated hosts: their own prefixes, so only the bridges connect them.
+    let registry = crate::registry::registry()?;
+    let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let base = unique_prefix(&format!("bridge{bytes}"));
     let (pa, pb) = (format!("{base}-a"), format!("{base}-b"));
-    let w = width.to_string();
-    let _echo = spawn_peer(&["bench", "edge-echo", "--prefix", &pb, "--width", &w])?;
-    let _bridge_b = spawn_peer(&["bridge", &path_s, "--host", "b", "--prefix", &pb])?;
-    let _bridge_a = spawn_peer(&["bridge", &path_s, "--host", "a", "--prefix", &pa])?;
-    let t = Transport::new(&pa)?;
-    let node = t.node("bench-edge-ping")?;
-    let mut publ = node.publisher(
-        &service_name(&pa, SYSTEM, "ping", EdgeKind::ControlOut),
-        width,
-    )?;
-    let mut sub = node.subscriber(&service_name(&pa, SYSTEM, "echo", EdgeKind::SensorOut))?;
-    let mut values: Vec<f64> = (0..width).map(|i| i as f64).collect();
-    let started = Instant::now();
-    let mut rtts = Vec::with_capacity(a.rounds);
-    let mut seq = 0u64;
-    while rtts.len() < a.rounds {
-        if started.elapsed() > Duration::from_secs(180) {
-            anyhow::bail!("bridged ping-pong made only {} round trips", rtts.len());
-        }
-        seq += 1;
-        values[0] = seq as f64;
-        let t0 = mono_ns();
-        publ.send(&values, t0)?;
-        loop {
-            sub.poll()?;
-            sub.release();
-            if sub.values().and_then(|v| v.first()).copied() == Some(seq as f64) {
-                if seq as usize > a.warmup {
-                    rtts.push(mono_ns() - t0);
-                }
-                break;
-            }
-            // The links may not be up yet: send the next number after a while.
-            if mono_ns() - t0 > 50_000_000 {
-                publ.refresh();
-                sub.refresh();
-                break;
-            }
-            std::thread::yield_now();
-        }
-    }
+    let result = bridged_rounds(sys, registry, &path_s, &pa, &pb, a);
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(rtts)
+    clean_prefix(&pa);
+    clean_prefix(&pb);
+    result
+}
+
+/// Runs the parts and bridges of the bridged case; every process is stopped when it returns.
+fn bridged_rounds(
+    sys: mca_config::System,
+    registry: mca_core::Registry,
+    path_s: &str,
+    pa: &str,
+    pb: &str,
+    a: &Args,
+) -> anyhow::Result<Vec<u64>> {
+    let _echo = spawn_peer(&["part", path_s, "echo", "--prefix", pb])?;
+    let _bridge_b = spawn_peer(&["bridge", path_s, "--host", "b", "--prefix", pb])?;
+    let _bridge_a = spawn_peer(&["bridge", path_s, "--host", "a", "--prefix", pa])?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let opts = RunOptions {
+        prefix: pa.to_string(),
+        stop: stop.clone(),
+        duration: None,
+    };
+    let _ = mca_demo_modules::ping_stats();
+    let runner = std::thread::spawn(move || run_part(&sys, "ping", &registry, &opts, |_| {}));
+    let started = Instant::now();
+    let mut rtts = Vec::new();
+    let want = a.rounds + a.warmup;
+    while rtts.len() < want && started.elapsed() < Duration::from_secs(180) {
+        std::thread::sleep(Duration::from_millis(20));
+        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
+    }
+    stop.store(true, Ordering::SeqCst);
+    let _ = runner.join();
+    if rtts.len() < want {
+        anyhow::bail!("bridged ping-pong made only {} round trips", rtts.len());
+    }
+    rtts.truncate(want);
+    Ok(rtts.split_off(a.warmup))
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -232,7 +187,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         };
         let (p50, b50) = (half(&ours), half(&raw));
         let (tp, btp) = (rate(&ours), rate(&raw));
-        let met = p50 / b50 <= 1.10 && tp / btp >= 0.80;
+        // The throughput target is the 64 KiB frames' (the 64 B rate is reported beside it).
+        let tp_met = bytes < 65_536 || tp / btp >= 0.80;
+        let met = p50 / b50 <= 1.10 && tp_met;
         all_met &= met;
         emit(
             a.json,
@@ -243,7 +200,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p99_ns": percentile(&ours, 0.99) as f64 / 2.0, "baseline_p99_ns": percentile(&raw, 0.99) as f64 / 2.0,
                 "throughput_mib_s": tp, "baseline_throughput_mib_s": btp, "ratio_throughput": tp / btp,
                 "samples": ours.len(), "baseline_samples": raw.len(),
-                "target_ratio_p50": 1.10, "target_ratio_throughput": 0.80, "target_met": met,
+                "target_ratio_p50": 1.10, "target_ratio_throughput": (bytes >= 65_536).then_some(0.80), "target_met": met,
             }),
         );
     }

@@ -12,7 +12,7 @@ use mca_runtime::stats::percentile;
 use mca_runtime::thread::MAX_CATCH_UP;
 use mca_runtime::{RunOptions, run_part};
 
-use super::{emit, unique_prefix};
+use super::{clean_prefix, emit, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -92,8 +92,9 @@ part = "rt"
         stop: Arc::new(AtomicBool::new(false)),
         duration: Some(Duration::from_secs_f64(seconds)),
     };
-    let report = run_part(&sys, "rt", &registry, &opts, |_| {})?;
-    report
+    let report = run_part(&sys, "rt", &registry, &opts, |_| {});
+    clean_prefix(&opts.prefix);
+    report?
         .threads
         .into_iter()
         .next()

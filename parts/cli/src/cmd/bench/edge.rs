@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use mca_runtime::stats::percentile;
 use mca_runtime::{RunOptions, Transport, rawbench, run_part};
 
-use super::{emit, ping_echo_toml, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, ping_echo_toml, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -102,8 +102,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let mut raw = Vec::new();
         let mut ours = Vec::new();
         for _ in 0..2 {
-            raw.extend(raw_case(width, &a, &prefix)?);
-            ours.extend(framework_case(width, &a, &prefix)?);
+            let r = raw_case(width, &a, &prefix).and_then(|raw_rtts| {
+                raw.extend(raw_rtts);
+                framework_case(width, &a, &prefix)
+            });
+            clean_prefix(&prefix);
+            ours.extend(r?);
         }
         let half = |v: &[u64], q| percentile(v, q) as f64 / 2.0;
         let (p50, p99) = (half(&ours, 0.5), half(&ours, 0.99));

@@ -31,9 +31,6 @@ enum Which {
     /// The raw TCP echo peer of `bench bridge` (started by it).
     #[command(hide = true)]
     TcpEcho(bridge::EchoArgs),
-    /// The iceoryx2 echo end of `bench bridge` (started by it).
-    #[command(hide = true)]
-    EdgeEcho(bridge::EdgeEchoArgs),
     /// The raw iceoryx2 echo peer process of `bench edge` (started by it).
     #[command(hide = true)]
     RawEcho(edge::PeerArgs),
@@ -46,7 +43,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::RawEcho(a) => edge::raw_echo(a),
         Which::Bridge(a) => bridge::run(a),
         Which::TcpEcho(a) => bridge::tcp_echo(a),
-        Which::EdgeEcho(a) => bridge::edge_echo(a),
         Which::Blackboard(a) => blackboard::run(a),
         Which::BlackboardPeer(a) => blackboard::peer(a),
     }
@@ -82,13 +78,14 @@ impl Drop for Peer {
     }
 }
 
-/// Starts this binary with `args` as a benchmark peer (its own logs at warn level).
+/// Starts this binary with `args` as a benchmark peer. Its logs are kept to errors: links
+/// coming up and going down at the start and end of every case are expected, not news.
 pub(crate) fn spawn_peer(args: &[&str]) -> anyhow::Result<Peer> {
     use anyhow::Context;
     let exe = std::env::current_exe()?;
     let child = std::process::Command::new(exe)
         .args(args)
-        .env("MCA_LOG", "warn")
+        .env("MCA_LOG", "error")
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
         .spawn()
@@ -116,6 +113,15 @@ from = "echo.sensor_out"
 to = "ping.sensor_in"
 "#
     )
+}
+
+/// Removes what a finished benchmark left in /dev/shm under `prefix` (iceoryx2 keeps a small
+/// management segment per prefix; peers stopped mid-run may leave dead nodes), so that repeated
+/// runs do not fill shared memory.
+pub(crate) fn clean_prefix(prefix: &str) {
+    if let Ok(t) = mca_runtime::transport::Transport::new(prefix) {
+        t.remove_idle_leftovers();
+    }
 }
 
 /// A unique prefix per benchmark run so concurrent runs never meet.
