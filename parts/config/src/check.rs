@@ -591,8 +591,11 @@ fn check_module(
     };
     for kind in EdgeKind::ALL {
         let edge = interface.edge(kind);
-        for (i, e) in edge.elements.iter().enumerate() {
-            if edge.elements[..i].iter().any(|o| o.name == e.name) {
+        // A set, not a scan of the elements before: edges of thousands of elements (a tactile
+        // frame, a 64 KiB benchmark sample) made the scan take half a second per load.
+        let mut seen = std::collections::HashSet::with_capacity(edge.elements.len());
+        for e in &edge.elements {
+            if !seen.insert(e.name.as_str()) {
                 ck.invalid(
                     m.loc.clone(),
                     format!(

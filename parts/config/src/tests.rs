@@ -263,3 +263,43 @@ fn by_name_matches_elements_of_the_same_name() {
     let msg = errors(extra).to_string();
     assert!(msg.contains("by_name needs whole edges"), "{msg}");
 }
+
+/// A module type whose sensor output names one element twice.
+struct Twice;
+
+impl mca_core::Module for Twice {
+    fn interface(&self) -> mca_core::Interface {
+        mca_core::Interface::new().sensor_out(mca_core::EdgeSpec::new(["x", "y", "x"]))
+    }
+}
+
+#[test]
+fn a_module_type_that_names_an_element_twice_is_refused() {
+    let mut r = registry();
+    r.register(mca_core::ModuleDescriptor {
+        type_name: "test.twice",
+        doc: "declares sensor_out element x twice",
+        params: vec![],
+        build: |_| Ok(Box::new(Twice)),
+    })
+    .unwrap();
+    let extra = "[modules.t]\ntype = \"test.twice\"\npart = \"a\"\n";
+    let e = load_str("t.toml", &format!("{BASE}{extra}"), &r).expect_err("refused");
+    let text = e.to_string();
+    assert!(
+        text.contains("declares element 'x' twice in sensor_out"),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("t.toml:{}", line_of(extra, "[modules.t]"))),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_wide_edge_of_distinct_names_is_accepted() {
+    // 65 536 elements: the benchmark's 512 KiB sample. Its names are all distinct and accepted.
+    let extra = "[modules.w]\ntype = \"bench.echo\"\npart = \"a\"\nparams = { width = 65536 }\n";
+    let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).expect("valid");
+    assert!(sys.modules.iter().any(|m| m.name == "w"));
+}
