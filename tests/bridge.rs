@@ -776,3 +776,88 @@ fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
         assert!(shm_files(&p).is_empty(), "{:?}", shm_files(&p));
     }
 }
+
+/// One edge of a module on one host as `mca admin show --json` gives it.
+fn edge_values(prefix: &str, module: &str, edge: &str) -> Option<Vec<f64>> {
+    let out = mca()
+        .args(["admin", "show", module, "--json", "--prefix", prefix])
+        .output()
+        .ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    v["edges"][edge]
+        .as_array()?
+        .iter()
+        .map(|e| e["value"].as_f64())
+        .collect()
+}
+
+/// `bench.ping` writes its sequence number into element 0 and `i` into element `i`.
+fn is_ping_pattern(v: &[f64], width: usize) -> bool {
+    v.len() == width && v[0] >= 1.0 && v.iter().enumerate().skip(1).all(|(i, x)| *x == i as f64)
+}
+
+#[test]
+fn a_wide_edge_crosses_hosts_element_for_element_both_ways() {
+    let tmp = tempdir("bridge-wide");
+    let (pa, pb) = (free_port(), free_port());
+    // 2048 elements (16 KiB): above the size the receiving bridge reads straight from its
+    // socket into the shared-memory sample, in pieces as they arrive.
+    let width = 2048;
+    let cfg = tmp.join("wide.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            r#"[system]
+name = "wide"
+[hosts.a]
+address = "127.0.0.1:{pa}"
+[hosts.b]
+address = "127.0.0.1:{pb}"
+[parts.ping]
+host = "a"
+[parts.ping.threads.main]
+cycle = "10ms"
+[parts.echo]
+host = "b"
+[parts.echo.threads.main]
+cycle = "10ms"
+[modules.ping]
+type = "bench.ping"
+part = "ping"
+params = {{ width = {width} }}
+[modules.echo]
+type = "bench.echo"
+part = "echo"
+params = {{ width = {width} }}
+[[edges]]
+from = "ping.control_out"
+to = "echo.control_in"
+[[edges]]
+from = "echo.sensor_out"
+to = "ping.sensor_in"
+"#
+        ),
+    )
+    .expect("write config");
+    let cfg = cfg.display().to_string();
+    let (pra, prb) = (prefix("brwide-a"), prefix("brwide-b"));
+    let a = Launch::start(&cfg, &pra, &["--host", "a", "--duration", "10"]);
+    let b = Launch::start(&cfg, &prb, &["--host", "b", "--duration", "10"]);
+    let until = Instant::now() + Duration::from_secs(8);
+    let (mut there, mut back) = (None, None);
+    while Instant::now() < until && (there.is_none() || back.is_none()) {
+        std::thread::sleep(Duration::from_millis(300));
+        // Host b's echo reads what crossed a -> b; host a's ping what came back b -> a.
+        there = there.or(edge_values(&prb, "echo", "control_in").filter(|v| v[0] >= 1.0));
+        back = back.or(edge_values(&pra, "ping", "sensor_in").filter(|v| v[0] >= 1.0));
+    }
+    let (code, out) = b.finish(Duration::from_secs(60));
+    let (acode, aout) = a.finish(Duration::from_secs(60));
+    let there = there.unwrap_or_else(|| panic!("nothing crossed a -> b\n{out}\n---\n{aout}"));
+    let back = back.unwrap_or_else(|| panic!("nothing came back b -> a\n{out}\n---\n{aout}"));
+    assert!(is_ping_pattern(&there, width), "a -> b: {:?}", &there[..8]);
+    assert!(is_ping_pattern(&back, width), "b -> a: {:?}", &back[..8]);
+    assert_eq!(code, Some(0), "{out}");
+    assert_eq!(acode, Some(0), "{aout}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}

@@ -244,6 +244,49 @@ pub fn copy_f64(bytes: &[u8], out: &mut [f64]) -> bool {
     true
 }
 
+/// The fixed fields of a `Sample` frame, read before its bytes (see
+/// [`crate::link::FrameReader::next_or_head`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SampleHead {
+    pub edge: u32,
+    pub seq: u64,
+    pub age_ns: u64,
+    pub flags: u64,
+    /// The sample's bytes, which follow the head.
+    pub len: usize,
+}
+
+/// The fixed fields when `head` (a checked frame header and what follows it) starts a `Sample`
+/// frame, `None` for another kind. The byte count must be what the frame header announces,
+/// exactly as [`decode_payload`] would insist.
+pub fn decode_sample_head(head: &[u8; SAMPLE_HEAD]) -> Result<Option<SampleHead>, FrameError> {
+    let Some(h) = head.first_chunk::<HEADER_LEN>() else {
+        return Ok(None);
+    };
+    let payload = decode_header(h)?;
+    let mut f = Fields(&head[HEADER_LEN..]);
+    if f.u32()? != SAMPLE_VARIANT {
+        return Ok(None);
+    }
+    let (edge, seq, age_ns, flags, n) = (f.u32()?, f.u64()?, f.u64()?, f.u64()?, f.u64()?);
+    let fixed = SAMPLE_HEAD - HEADER_LEN;
+    let len = usize::try_from(n).unwrap_or(usize::MAX);
+    match payload.checked_sub(fixed) {
+        Some(left) if left == len => Ok(Some(SampleHead {
+            edge,
+            seq,
+            age_ns,
+            flags,
+            len,
+        })),
+        Some(left) if left > len => Err(FrameError::Trailing(left - len)),
+        left => Err(FrameError::Malformed(format!(
+            "byte string of {n} byte(s) in {} remaining",
+            left.unwrap_or(0)
+        ))),
+    }
+}
+
 /// Checks a frame header and returns the payload length it announces.
 pub fn decode_header(h: &[u8; HEADER_LEN]) -> Result<usize, FrameError> {
     let magic = [h[0], h[1], h[2], h[3]];
@@ -542,6 +585,40 @@ mod tests {
             let (theirs, _): (Message<'static>, usize) =
                 bincode::serde::decode_from_slice(&one[HEADER_LEN..], config()).unwrap();
             prop_assert_eq!(theirs, m);
+        }
+
+        #[test]
+        fn sample_heads_agree_with_whole_decoding(m in any_message()) {
+            let mut one = Vec::new();
+            encode(&m, &mut one).unwrap();
+            let Some(first) = one.first_chunk::<SAMPLE_HEAD>() else {
+                return Ok(());
+            };
+            let head = decode_sample_head(first).unwrap();
+            match &m {
+                Message::Sample { edge, seq, age_ns, flags, bytes } => prop_assert_eq!(
+                    head,
+                    Some(SampleHead { edge: *edge, seq: *seq, age_ns: *age_ns, flags: *flags, len: bytes.len() })
+                ),
+                _ => prop_assert_eq!(head, None),
+            }
+        }
+
+        #[test]
+        fn sample_heads_of_any_bytes_are_checked_not_trusted(
+            b in proptest::collection::vec(any::<u8>(), SAMPLE_HEAD),
+            len in 0usize..100_000,
+        ) {
+            // A valid header over arbitrary fields: the byte count must match what it announces.
+            let mut h = [0u8; SAMPLE_HEAD];
+            h.copy_from_slice(&b);
+            put_header(&mut h, len);
+            h[HEADER_LEN..HEADER_LEN + 4].copy_from_slice(&SAMPLE_VARIANT.to_le_bytes());
+            if let Ok(Some(head)) = decode_sample_head(&h) {
+                prop_assert_eq!(head.len + SAMPLE_HEAD - HEADER_LEN, len);
+            }
+            // And random bytes never panic.
+            let _ = decode_sample_head(&{ let mut r = [0u8; SAMPLE_HEAD]; r.copy_from_slice(&b); r });
         }
 
         #[test]

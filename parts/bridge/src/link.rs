@@ -4,7 +4,7 @@
 use std::io::{self, IoSlice, Read, Write};
 use std::net::TcpStream;
 
-use crate::frame::{self, BOARD_HEAD, FrameError, HEADER_LEN, Message, SAMPLE_HEAD};
+use crate::frame::{self, BOARD_HEAD, FrameError, HEADER_LEN, Message, SAMPLE_HEAD, SampleHead};
 use crate::tls::{ClientStream, ServerStream};
 
 /// Plain `TcpStream` or a rustls stream over one; timeouts and blocking are set on the socket
@@ -62,6 +62,33 @@ pub struct FrameReader {
 /// The buffer's first size: a 64 KiB sample and its header fit.
 const INITIAL: usize = 64 * 1024 + 256;
 
+/// Samples of at least this many bytes are read by [`FrameReader::next_or_head`] callers
+/// straight into their destination (a loaned iceoryx2 sample); smaller ones cost less copied
+/// from the buffer than a second read call.
+pub const DIRECT_MIN: usize = 4096;
+
+/// What [`FrameReader::next_or_head`] reads at the start of a frame: many small frames at once,
+/// but little of a large sample, whose rest goes straight to its destination.
+const START_READ: usize = DIRECT_MIN + SAMPLE_HEAD;
+
+/// What [`FrameReader::next_or_head`] found.
+pub enum Next<'a> {
+    /// A whole frame.
+    Frame(Message<'a>),
+    /// The fixed fields of a sample of at least [`DIRECT_MIN`] bytes that has not all arrived,
+    /// and its first bytes (`have`, taken off the buffer). The remaining `head.len - have.len()`
+    /// bytes are the next on the stream: the caller reads them itself, into place.
+    Head { head: SampleHead, have: &'a [u8] },
+}
+
+/// How far [`FrameReader::fill`] got.
+enum Filled {
+    /// A whole frame of this many bytes is buffered at `start`.
+    Whole(usize),
+    /// A large sample frame's head is buffered at `start`, its bytes not all.
+    Head(SampleHead),
+}
+
 impl Default for FrameReader {
     fn default() -> Self {
         FrameReader::new()
@@ -80,22 +107,62 @@ impl FrameReader {
     /// The next frame; sample and board bytes borrow from the reader's buffer. Every error but
     /// [`ReadError::Timeout`] means the connection is done.
     pub fn next(&mut self, r: &mut dyn Read) -> Result<Message<'_>, ReadError> {
-        let n = self.fill(r)?;
+        match self.fill(r, false)? {
+            Filled::Whole(n) => self.take(n),
+            // Not asked for, so never given; an error rather than a panic all the same.
+            Filled::Head(_) => Err(ReadError::Frame(FrameError::Malformed(
+                "sample head without a request for one".into(),
+            ))),
+        }
+    }
+
+    /// As [`FrameReader::next`], except that a sample of at least [`DIRECT_MIN`] bytes whose
+    /// bytes have not all arrived comes back as its head (see [`Next::Head`]), so the caller
+    /// can read the rest where it belongs instead of into this buffer and then copy it.
+    pub fn next_or_head(&mut self, r: &mut dyn Read) -> Result<Next<'_>, ReadError> {
+        match self.fill(r, true)? {
+            Filled::Whole(n) => Ok(Next::Frame(self.take(n)?)),
+            Filled::Head(head) => {
+                // The frame is incomplete, so everything buffered belongs to it.
+                let at = self.start + SAMPLE_HEAD;
+                let end = self.end;
+                self.start = end;
+                Ok(Next::Head {
+                    head,
+                    have: &self.buf[at..end],
+                })
+            }
+        }
+    }
+
+    fn take(&mut self, n: usize) -> Result<Message<'_>, ReadError> {
         let at = self.start;
         self.start += n;
         Ok(frame::decode_payload(&self.buf[at + HEADER_LEN..at + n])?)
     }
 
-    /// Reads until a whole frame is buffered at `start`; returns its length.
-    fn fill(&mut self, r: &mut dyn Read) -> Result<usize, ReadError> {
+    /// Reads until a whole frame is buffered at `start`, or, with `heads`, the head of a large
+    /// sample frame.
+    fn fill(&mut self, r: &mut dyn Read, heads: bool) -> Result<Filled, ReadError> {
         loop {
             if self.start == self.end {
                 (self.start, self.end) = (0, 0);
             }
             let have = &self.buf[self.start..self.end];
             if let Some(n) = frame::frame_len(have)? {
-                return Ok(n);
+                return Ok(Filled::Whole(n));
             }
+            if heads
+                && let Some(h) = have.first_chunk::<SAMPLE_HEAD>()
+                && let Some(head) = frame::decode_sample_head(h)?
+                && head.len >= DIRECT_MIN
+            {
+                return Ok(Filled::Head(head));
+            }
+            // Before a frame's head is in, read only a little when heads are wanted: the rest
+            // of a large sample should not land here.
+            let short = heads && have.len() < SAMPLE_HEAD;
+            let have_len = have.len();
             // Complete or not, the header was valid if we got here: make room for all of it.
             let need = match have.first_chunk::<HEADER_LEN>() {
                 Some(h) => HEADER_LEN + frame::decode_header(h)?,
@@ -108,7 +175,12 @@ impl FrameReader {
                     self.buf.resize(need.max(INITIAL), 0);
                 }
             }
-            match r.read(&mut self.buf[self.end..]) {
+            let limit = if short {
+                (self.end + START_READ - have_len).min(self.buf.len())
+            } else {
+                self.buf.len()
+            };
+            match r.read(&mut self.buf[self.end..limit]) {
                 Ok(0) => return Err(ReadError::Closed),
                 Ok(n) => self.end += n,
                 Err(e) => match e.kind() {
@@ -274,6 +346,70 @@ mod tests {
             assert_eq!(got, want, "step {step}");
             assert!(matches!(r.next(&mut src), Err(ReadError::Timeout)));
             assert!(matches!(r.next(&mut src), Err(ReadError::Closed)));
+        }
+    }
+
+    #[test]
+    fn large_samples_come_as_heads_and_their_rest_reads_into_place() {
+        let small: Vec<f64> = (0..100).map(f64::from).collect();
+        let mut msgs = messages();
+        msgs.push(Message::Sample {
+            edge: 0,
+            seq: 1,
+            age_ns: 0,
+            flags: 0,
+            bytes: Cow::Owned(frame::f64_bytes(&small).to_vec()),
+        });
+        let mut data = Vec::new();
+        let mut one = Vec::new();
+        for m in &msgs {
+            frame::encode(m, &mut one).unwrap();
+            data.extend_from_slice(&one);
+        }
+        for step in [7, 777, 100_000] {
+            let mut src = Trickle {
+                data: data.clone(),
+                at: 0,
+                step,
+                timed_out: false,
+            };
+            let mut r = FrameReader::new();
+            let mut got = Vec::new();
+            let mut heads = 0;
+            while got.len() < msgs.len() {
+                match r.next_or_head(&mut src) {
+                    Ok(Next::Frame(m)) => got.push(format!("{m:?}")),
+                    Ok(Next::Head { head, have }) => {
+                        heads += 1;
+                        // The caller's side: the first bytes, then the rest from the stream.
+                        let mut dst = vec![0u8; head.len];
+                        dst[..have.len()].copy_from_slice(have);
+                        let mut filled = have.len();
+                        while filled < head.len {
+                            match src.read(&mut dst[filled..]) {
+                                Ok(n) => filled += n,
+                                Err(e) => assert_eq!(e.kind(), io::ErrorKind::WouldBlock),
+                            }
+                        }
+                        let m = Message::Sample {
+                            edge: head.edge,
+                            seq: head.seq,
+                            age_ns: head.age_ns,
+                            flags: head.flags,
+                            bytes: Cow::Owned(dst),
+                        };
+                        got.push(format!("{m:?}"));
+                    }
+                    Err(ReadError::Timeout) => {}
+                    Err(e) => panic!("{e}"),
+                }
+            }
+            let want: Vec<String> = msgs.iter().map(|m| format!("{m:?}")).collect();
+            assert_eq!(got, want, "step {step}");
+            // The 40 000-byte sample; not the board (read whole), nor the 800-byte sample.
+            assert_eq!(heads, 1, "step {step}");
+            assert!(matches!(r.next_or_head(&mut src), Err(ReadError::Timeout)));
+            assert!(matches!(r.next_or_head(&mut src), Err(ReadError::Closed)));
         }
     }
 

@@ -24,11 +24,11 @@ use std::time::Duration;
 use mca_blackboard::{BlackboardSet, Writer};
 use mca_config::Host;
 use mca_runtime::clock::mono_ns;
-use mca_runtime::transport::{EdgeHeader, EdgeNode, EdgePublisher};
+use mca_runtime::transport::{EdgeHeader, EdgeNode, EdgePublisher, Loan};
 
 use crate::admin::Listings;
-use crate::frame::{FrameError, Message, copy_f64};
-use crate::link::{Conn, FrameReader, ReadError, send};
+use crate::frame::{FrameError, Message, SampleHead, copy_f64};
+use crate::link::{Conn, FrameReader, Next, ReadError, send};
 use crate::plan::Direction;
 use crate::tls::{TlsContext, check_peer_identity};
 use crate::{LinkStats, PEER_TIMEOUT};
@@ -41,6 +41,21 @@ pub struct Accepted {
     pub conn: Box<dyn Conn>,
     pub reader: FrameReader,
     pub from: SocketAddr,
+}
+
+/// A sample frame whose bytes are read from the socket into the sample that will carry them on
+/// this host (see [`FrameReader::next_or_head`]), across as many steps as they take to arrive.
+struct DirectRx {
+    edge: usize,
+    head: SampleHead,
+    /// Where the bytes go: a loaned sample, or (no sample free) a buffer published by copy.
+    into: Dest,
+    filled: usize,
+}
+
+enum Dest {
+    Loan(Loan),
+    Scratch(Vec<f64>),
 }
 
 /// What the listener knows of one producing peer.
@@ -234,6 +249,9 @@ pub struct Incoming {
     pub answer_listing: bool,
     sent_listing: u64,
     buf: Vec<u8>,
+    /// A large sample being read from the current link straight into shared memory (a loaned
+    /// sample cannot leave this thread, so it lives here, not with the link).
+    pending: Option<DirectRx>,
 }
 
 /// Frames handled per step at most, so the sending side gets its turn on a busy link.
@@ -271,6 +289,7 @@ impl Incoming {
             answer_listing: false,
             sent_listing: 0,
             buf: Vec::new(),
+            pending: None,
         })
     }
 
@@ -281,14 +300,34 @@ impl Incoming {
         }
         self.last_rx = mono_ns();
         self.sent_listing = 0;
+        // What the old link left half-read ends with it.
+        self.pending = None;
     }
 
     /// Handles the frames that arrived; returns whether any did, or why the link is down.
     pub fn step(&mut self, link: &mut Accepted) -> Result<bool, String> {
         let mut got = false;
         for _ in 0..FRAMES_PER_STEP {
-            match link.reader.next(&mut *link.conn) {
-                Ok(msg) => {
+            if self.pending.is_some() {
+                match self.read_direct(link) {
+                    Ok(true) => {
+                        got = true;
+                        continue;
+                    }
+                    Ok(false) if mono_ns() - self.last_rx > SILENCE_NS => {
+                        return Err(format!("silent for {} ms", SILENCE_NS / 1_000_000));
+                    }
+                    Ok(false) => break,
+                    Err(e) => return Err(e),
+                }
+            }
+            match link.reader.next_or_head(&mut *link.conn) {
+                Ok(Next::Head { head, have }) => {
+                    self.last_rx = mono_ns();
+                    got = true;
+                    self.pending = Some(self.start_direct(head, have)?);
+                }
+                Ok(Next::Frame(msg)) => {
                     let now = mono_ns();
                     self.last_rx = now;
                     got = true;
@@ -320,6 +359,90 @@ impl Incoming {
         Ok(got)
     }
 
+    /// Checks a large sample's head and loans the sample its bytes are read into; `have` are
+    /// its first bytes, already read.
+    fn start_direct(&mut self, head: SampleHead, have: &[u8]) -> Result<DirectRx, String> {
+        let edge = head.edge as usize;
+        let (Some(p), Some(last), Some(e)) = (
+            self.pubs.get_mut(edge),
+            self.last.get(edge),
+            self.dir.edges.get(edge),
+        ) else {
+            return Err(format!(
+                "sample for edge index {}, but only {} edge(s) cross",
+                head.edge,
+                self.pubs.len()
+            ));
+        };
+        if head.len != last.len() * 8 {
+            return Err(format!(
+                "sample of edge {}.{} has {} bytes, expected {} elements",
+                e.module, e.kind, head.len, e.width
+            ));
+        }
+        let mut rx = DirectRx {
+            edge,
+            head,
+            into: match p.loan_zeroed(last.len()) {
+                Ok(l) => Dest::Loan(l),
+                Err(err) => {
+                    tracing::debug!("{err}; reading the sample into a buffer");
+                    Dest::Scratch(vec![0.0; last.len()])
+                }
+            },
+            filled: 0,
+        };
+        let dst = direct_bytes(&mut rx);
+        dst[..have.len()].copy_from_slice(have);
+        rx.filled = have.len();
+        Ok(rx)
+    }
+
+    /// Reads more of the pending large sample; publishes it once whole. True when it was
+    /// published, false when its bytes have not all arrived.
+    fn read_direct(&mut self, link: &mut Accepted) -> Result<bool, String> {
+        let Some(mut rx) = self.pending.take() else {
+            return Ok(false);
+        };
+        while rx.filled < rx.head.len {
+            let filled = rx.filled;
+            let dst = direct_bytes(&mut rx);
+            match link.conn.read(&mut dst[filled..]) {
+                Ok(0) => return Err("peer closed the connection".into()),
+                Ok(n) => {
+                    rx.filled += n;
+                    self.last_rx = mono_ns();
+                }
+                Err(e) => match e.kind() {
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {
+                        self.pending = Some(rx);
+                        return Ok(false);
+                    }
+                    std::io::ErrorKind::Interrupted => {}
+                    _ => return Err(e.to_string()),
+                },
+            }
+        }
+        let now = mono_ns();
+        let stamp = now.saturating_sub(rx.head.age_ns).max(1);
+        let (i, flags) = (rx.edge, rx.head.flags);
+        if let (Some(p), Some(last)) = (self.pubs.get_mut(i), self.last.get_mut(i)) {
+            let sent = match rx.into {
+                Dest::Loan(l) => p.send_loaned(l, stamp, flags, last),
+                Dest::Scratch(v) => {
+                    last.copy_from_slice(&v);
+                    p.send_flagged(last, stamp, flags)
+                }
+            };
+            if let Err(err) = sent {
+                tracing::warn!("{err}");
+            }
+            self.known[i] = true;
+            self.stats.samples.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(true)
+    }
+
     /// Writes one frame back to the peer. The socket is non-blocking for reads, but a frame cut
     /// off by a full send buffer would corrupt the stream, so the write blocks (bounded by the
     /// peer timeout).
@@ -336,6 +459,7 @@ impl Incoming {
     /// The link dropped: the last value of every edge is republished stale, the peer's parts
     /// are listed as unreachable. Returns how many edges were marked.
     pub fn down(&mut self) -> usize {
+        self.pending = None;
         self.listings.peer_down(&self.peer);
         let now = mono_ns();
         let mut n = 0;
@@ -356,6 +480,14 @@ impl Incoming {
         if let Some(s) = &self.set {
             s.refresh();
         }
+    }
+}
+
+/// The bytes of a pending direct sample's destination.
+fn direct_bytes(rx: &mut DirectRx) -> &mut [u8] {
+    match &mut rx.into {
+        Dest::Loan(l) => bytemuck::cast_slice_mut(l.values_mut()),
+        Dest::Scratch(v) => bytemuck::cast_slice_mut(v),
     }
 }
 
@@ -389,7 +521,7 @@ fn handle(
                     pubs.len()
                 ));
             };
-            if !copy_f64(&bytes, last) {
+            if bytes.len() != last.len() * 8 {
                 return Err(format!(
                     "sample of edge {}.{} has {} bytes, expected {} elements",
                     e.module,
@@ -400,9 +532,12 @@ fn handle(
             }
             known[i] = true;
             let stamp = now.saturating_sub(age_ns).max(1);
-            if let Err(err) = p.send_flagged(last, stamp, flags) {
+            if let Err(err) = p.send_bytes(&bytes, stamp, flags) {
                 tracing::warn!("{err}");
             }
+            // Kept for republishing stale when the link drops; copied after the send, off the
+            // path to the consumer.
+            copy_f64(&bytes, last);
             stats.samples.fetch_add(1, Ordering::Relaxed);
             Ok(())
         }

@@ -292,6 +292,55 @@ impl EdgePublisher {
         Ok(())
     }
 
+    /// Sends the f64 elements whose little-endian bytes are `bytes` (a bridge forwarding a
+    /// frame): one copy, from the receive buffer into the sample. `bytes` must be a whole
+    /// number of elements.
+    pub fn send_bytes(
+        &mut self,
+        bytes: &[u8],
+        stamp_ns: u64,
+        flags: u64,
+    ) -> Result<(), TransportError> {
+        let err = |d: String| TransportError::Send {
+            service: self.name.clone(),
+            detail: d,
+        };
+        if !bytes.len().is_multiple_of(8) {
+            return Err(err(format!(
+                "{} bytes are not whole f64 elements",
+                bytes.len()
+            )));
+        }
+        let n = bytes.len() / 8;
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(n)
+            .map_err(|e| err(format!("{e:?}")))?;
+        self.seq += 1;
+        *sample.user_header_mut() = EdgeHeader {
+            seq: self.seq,
+            stamp_ns,
+            flags,
+            pid: self.pid,
+        };
+        #[cfg(target_endian = "big")]
+        compile_error!("send_bytes copies little-endian f64 bytes as they are");
+        let dst = sample.payload_mut();
+        // SAFETY: `dst` holds exactly `n` f64 slots, `n * 8 == bytes.len()` bytes, and the
+        // receive buffer does not overlap a freshly loaned chunk. Every byte is written, so
+        // every element is initialised (any bit pattern is a valid f64).
+        let sample = unsafe {
+            std::ptr::copy_nonoverlapping(
+                bytes.as_ptr(),
+                dst.as_mut_ptr().cast::<u8>(),
+                bytes.len(),
+            );
+            sample.assume_init()
+        };
+        sample.send().map_err(|e| err(format!("{e:?}")))?;
+        Ok(())
+    }
+
     /// Loans a sample filled with `current`, for a module to write in place. Runs before the
     /// cycle, off the path from input to output. `None` when no chunk is free: the caller then
     /// writes its own buffer and uses [`EdgePublisher::send`].
@@ -356,6 +405,50 @@ impl EdgePublisher {
             return Err(e);
         }
         Ok(next.map(|sample| Loan { sample }))
+    }
+
+    /// Loans a zeroed sample of `len` elements, for values that arrive piece by piece (a
+    /// bridge reading a frame from its socket straight into shared memory).
+    pub fn loan_zeroed(&mut self, len: usize) -> Result<Loan, TransportError> {
+        let s = self
+            .publisher
+            .loan_slice(len)
+            .map_err(|e| TransportError::Send {
+                service: self.name.clone(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Loan { sample: s })
+    }
+
+    /// Sends a loaned sample as it is (no next loan, unlike [`EdgePublisher::send_loan`]), then
+    /// copies the values sent into `keep`: after the send, off the path to the consumer.
+    pub fn send_loaned(
+        &mut self,
+        loan: Loan,
+        stamp_ns: u64,
+        flags: u64,
+        keep: &mut [f64],
+    ) -> Result<(), TransportError> {
+        let mut sample = loan.sample;
+        self.seq += 1;
+        *sample.user_header_mut() = EdgeHeader {
+            seq: self.seq,
+            stamp_ns,
+            flags,
+            pid: self.pid,
+        };
+        let sent_ptr = sample.payload().as_ptr();
+        let len = sample.payload().len().min(keep.len());
+        sample.send().map_err(|e| TransportError::Send {
+            service: self.name.clone(),
+            detail: format!("{e:?}"),
+        })?;
+        // SAFETY: as in `send_loan`: the chunk stays mapped while the publisher lives, and only
+        // this publisher writes its chunks, only ones it has loaned, and it loans nothing before
+        // this copy is done; `len` is within the sample.
+        let sent = unsafe { std::slice::from_raw_parts(sent_ptr, len) };
+        keep[..len].copy_from_slice(sent);
+        Ok(())
     }
 
     /// Connects to subscribers that appeared since the last call.
