@@ -375,6 +375,9 @@ mod tests {
         // One more request rings the bell, so the thread sees the stop flag (and leaves it
         // unanswered).
         let _ = client.call("p", b"bye", Duration::from_millis(200));
-        assert!(server.join().expect("server thread") >= 2);
+        let answered = server.join().expect("server thread");
+        drop(client);
+        t.remove_idle_leftovers();
+        assert!(answered >= 2);
     }
 }

@@ -193,6 +193,9 @@ fn run(
     let (hb, shared_b) = part("b", b_ms);
     let ra = ha.join().expect("part a");
     let rb = hb.join().expect("part b");
+    if let Ok(t) = mca_runtime::Transport::new(&prefix) {
+        t.remove_idle_leftovers();
+    }
     assert!(!ra.failed && !rb.failed);
     let threads = shared_b.lock().expect("handle").clone();
     threads[0].snapshot.lock().expect("snapshot").clone()
