@@ -170,6 +170,8 @@ pub struct FingerRoles {
     pub thumb_drop_mm: f64,
     roles: Vec<(u32, Finger)>,
     samples: Vec<ContactSample>,
+    /// Contacts without a role this frame, in touch order (reused, so a frame allocates nothing).
+    fresh: Vec<usize>,
 }
 
 impl Default for FingerRoles {
@@ -178,6 +180,7 @@ impl Default for FingerRoles {
             thumb_drop_mm: 15.0,
             roles: Vec::new(),
             samples: Vec::new(),
+            fresh: Vec::new(),
         }
     }
 }
@@ -190,10 +193,18 @@ impl FingerRoles {
         self.roles
             .retain(|(id, _)| contacts.iter().any(|c| c.id == *id));
         let pos = |c: &TrackedContact| frame.cell_to_language(c.contact.x, c.contact.y);
-        for c in contacts {
-            if self.roles.iter().any(|(id, _)| *id == c.id) {
-                continue;
-            }
+        // New contacts take roles in the order they touched down (the tracker numbers tracks
+        // in that order), not in the order of the list, which may change from frame to frame:
+        // two fingers that arrive in one frame, or come back after a frame without contacts,
+        // must not swap middle and ring (which turns the TCP's z motion upside down).
+        self.fresh.clear();
+        self.fresh.extend(
+            (0..contacts.len())
+                .filter(|&i| !self.roles.iter().any(|(id, _)| *id == contacts[i].id)),
+        );
+        self.fresh.sort_by_key(|&i| contacts[i].id);
+        for &i in &self.fresh {
+            let c = &contacts[i];
             let middle = self
                 .roles
                 .iter()
@@ -233,6 +244,61 @@ impl FingerRoles {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    fn touch(id: u32, col: f64, row: f64) -> TrackedContact {
+        TrackedContact {
+            id,
+            contact: mca_tactile::Contact {
+                x: col,
+                y: row,
+                peak: 500.0,
+                area: 1000.0,
+                eccentricity: 0.0,
+                eccentricity_moments: 0.0,
+                axis_a: 1.0,
+                angle: 0.0,
+                pixels: 4,
+            },
+        }
+    }
+
+    fn role_of(samples: &[ContactSample], x_of: f64, frame: &SensorFrame) -> Option<Finger> {
+        let (x, _) = frame.cell_to_language(x_of, 6.0);
+        samples
+            .iter()
+            .find(|s| (s.x - x).abs() < 1e-9)
+            .map(|s| s.finger)
+    }
+
+    #[test]
+    fn fingers_new_in_one_frame_take_roles_in_touch_order_not_list_order() {
+        let g = Geometry::DSAMOD6;
+        let frame = SensorFrame::new(&g);
+        // Middle (touched first, lower track id) at column 8, ring at column 12, listed ring
+        // first, as the contacts edge may list them; both new to the roles at once.
+        for list in [
+            vec![touch(8, 12.0, 6.0), touch(7, 8.0, 6.0)],
+            vec![touch(7, 8.0, 6.0), touch(8, 12.0, 6.0)],
+        ] {
+            let mut roles = FingerRoles::default();
+            let samples = roles.update(&list, &g).to_vec();
+            assert_eq!(
+                role_of(&samples, 8.0, &frame),
+                Some(Finger::Middle),
+                "{list:?}"
+            );
+            assert_eq!(
+                role_of(&samples, 12.0, &frame),
+                Some(Finger::Ring),
+                "{list:?}"
+            );
+            // The order of the list changes in the next frame; the roles stay.
+            let swapped: Vec<_> = list.iter().rev().copied().collect();
+            let samples = roles.update(&swapped, &g).to_vec();
+            assert_eq!(role_of(&samples, 8.0, &frame), Some(Finger::Middle));
+            assert_eq!(role_of(&samples, 12.0, &frame), Some(Finger::Ring));
+        }
+    }
 
     #[test]
     fn every_tactile_gesture_has_a_language_symbol_of_its_name() {
