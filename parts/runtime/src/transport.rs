@@ -258,6 +258,25 @@ impl Loan {
 }
 
 impl EdgePublisher {
+    /// The header of the next sample sent: the next sequence number, this process's pid.
+    #[inline]
+    fn next_header(&mut self, stamp_ns: u64, flags: u64) -> EdgeHeader {
+        self.seq += 1;
+        EdgeHeader {
+            seq: self.seq,
+            stamp_ns,
+            flags,
+            pid: self.pid,
+        }
+    }
+
+    fn send_error(&self, e: impl Debug) -> TransportError {
+        TransportError::Send {
+            service: self.name.clone(),
+            detail: format!("{e:?}"),
+        }
+    }
+
     /// Loans a sample, copies `values` into it and sends it.
     #[inline]
     pub fn send(&mut self, values: &[f64], stamp_ns: u64) -> Result<(), TransportError> {
@@ -272,23 +291,13 @@ impl EdgePublisher {
         stamp_ns: u64,
         flags: u64,
     ) -> Result<(), TransportError> {
-        let err = |e: &dyn Debug| TransportError::Send {
-            service: self.name.clone(),
-            detail: format!("{e:?}"),
-        };
         let mut sample = self
             .publisher
             .loan_slice_uninit(values.len())
-            .map_err(|e| err(&e))?;
-        self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader {
-            seq: self.seq,
-            stamp_ns,
-            flags,
-            pid: self.pid,
-        };
+            .map_err(|e| self.send_error(e))?;
+        *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         let sample = sample.write_from_slice(values);
-        sample.send().map_err(|e| err(&e))?;
+        sample.send().map_err(|e| self.send_error(e))?;
         Ok(())
     }
 
@@ -301,28 +310,18 @@ impl EdgePublisher {
         stamp_ns: u64,
         flags: u64,
     ) -> Result<(), TransportError> {
-        let err = |d: String| TransportError::Send {
-            service: self.name.clone(),
-            detail: d,
-        };
         if !bytes.len().is_multiple_of(8) {
-            return Err(err(format!(
-                "{} bytes are not whole f64 elements",
-                bytes.len()
-            )));
+            return Err(TransportError::Send {
+                service: self.name.clone(),
+                detail: format!("{} bytes are not whole f64 elements", bytes.len()),
+            });
         }
         let n = bytes.len() / 8;
         let mut sample = self
             .publisher
             .loan_slice_uninit(n)
-            .map_err(|e| err(format!("{e:?}")))?;
-        self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader {
-            seq: self.seq,
-            stamp_ns,
-            flags,
-            pid: self.pid,
-        };
+            .map_err(|e| self.send_error(e))?;
+        *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         #[cfg(target_endian = "big")]
         compile_error!("send_bytes copies little-endian f64 bytes as they are");
         let dst = sample.payload_mut();
@@ -337,7 +336,7 @@ impl EdgePublisher {
             );
             sample.assume_init()
         };
-        sample.send().map_err(|e| err(format!("{e:?}")))?;
+        sample.send().map_err(|e| self.send_error(e))?;
         Ok(())
     }
 
@@ -364,19 +363,10 @@ impl EdgePublisher {
         keep: &mut [f64],
     ) -> Result<Option<Loan>, TransportError> {
         let mut sample = loan.sample;
-        self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader {
-            seq: self.seq,
-            stamp_ns,
-            flags,
-            pid: self.pid,
-        };
+        *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         let sent_ptr = sample.payload().as_ptr();
         let len = sample.payload().len();
-        let sent = sample.send().map_err(|e| TransportError::Send {
-            service: self.name.clone(),
-            detail: format!("{e:?}"),
-        });
+        let sent = sample.send().map_err(|e| self.send_error(e));
         // SAFETY: the chunk just handed over lies in this publisher's data segment, which stays
         // mapped while the publisher lives. Subscribers map it read-only, and only this
         // publisher writes chunks, and only chunks it has loaned; it loans nothing until the
@@ -413,10 +403,7 @@ impl EdgePublisher {
         let s = self
             .publisher
             .loan_slice(len)
-            .map_err(|e| TransportError::Send {
-                service: self.name.clone(),
-                detail: format!("{e:?}"),
-            })?;
+            .map_err(|e| self.send_error(e))?;
         Ok(Loan { sample: s })
     }
 
@@ -430,19 +417,10 @@ impl EdgePublisher {
         keep: &mut [f64],
     ) -> Result<(), TransportError> {
         let mut sample = loan.sample;
-        self.seq += 1;
-        *sample.user_header_mut() = EdgeHeader {
-            seq: self.seq,
-            stamp_ns,
-            flags,
-            pid: self.pid,
-        };
+        *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         let sent_ptr = sample.payload().as_ptr();
         let len = sample.payload().len().min(keep.len());
-        sample.send().map_err(|e| TransportError::Send {
-            service: self.name.clone(),
-            detail: format!("{e:?}"),
-        })?;
+        sample.send().map_err(|e| self.send_error(e))?;
         // SAFETY: as in `send_loan`: the chunk stays mapped while the publisher lives, and only
         // this publisher writes its chunks, only ones it has loaned, and it loans nothing before
         // this copy is done; `len` is within the sample.
