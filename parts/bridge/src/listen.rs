@@ -362,32 +362,16 @@ impl Incoming {
     /// Checks a large sample's head and loans the sample its bytes are read into; `have` are
     /// its first bytes, already read.
     fn start_direct(&mut self, head: SampleHead, have: &[u8]) -> Result<DirectRx, String> {
-        let edge = head.edge as usize;
-        let (Some(p), Some(last), Some(e)) = (
-            self.pubs.get_mut(edge),
-            self.last.get(edge),
-            self.dir.edges.get(edge),
-        ) else {
-            return Err(format!(
-                "sample for edge index {}, but only {} edge(s) cross",
-                head.edge,
-                self.pubs.len()
-            ));
-        };
-        if head.len != last.len() * 8 {
-            return Err(format!(
-                "sample of edge {}.{} has {} bytes, expected {} elements",
-                e.module, e.kind, head.len, e.width
-            ));
-        }
+        let edge = sample_edge(&self.dir, self.pubs.len(), &self.last, head.edge, head.len)?;
+        let width = self.last[edge].len();
         let mut rx = DirectRx {
             edge,
             head,
-            into: match p.loan_zeroed(last.len()) {
+            into: match self.pubs[edge].loan_zeroed(width) {
                 Ok(l) => Dest::Loan(l),
                 Err(err) => {
                     tracing::debug!("{err}; reading the sample into a buffer");
-                    Dest::Scratch(vec![0.0; last.len()])
+                    Dest::Scratch(vec![0.0; width])
                 }
             },
             filled: 0,
@@ -483,6 +467,31 @@ impl Incoming {
     }
 }
 
+/// The index of the edge a sample of `len` bytes is for, once it is known to be one of the
+/// `pubs` crossing edges (with their last values in `last`) and to have its width; else why
+/// the link must close.
+fn sample_edge(
+    dir: &Direction,
+    pubs: usize,
+    last: &[Vec<f64>],
+    edge: u32,
+    len: usize,
+) -> Result<usize, String> {
+    let i = edge as usize;
+    let (true, Some(last), Some(e)) = (i < pubs, last.get(i), dir.edges.get(i)) else {
+        return Err(format!(
+            "sample for edge index {edge}, but only {pubs} edge(s) cross"
+        ));
+    };
+    if len != last.len() * 8 {
+        return Err(format!(
+            "sample of edge {}.{} has {len} bytes, expected {} elements",
+            e.module, e.kind, e.width
+        ));
+    }
+    Ok(i)
+}
+
 /// The bytes of a pending direct sample's destination.
 fn direct_bytes(rx: &mut DirectRx) -> &mut [u8] {
     match &mut rx.into {
@@ -512,24 +521,8 @@ fn handle(
             flags,
             bytes,
         } => {
-            let i = edge as usize;
-            let (Some(p), Some(last), Some(e)) =
-                (pubs.get_mut(i), last.get_mut(i), dir.edges.get(i))
-            else {
-                return Err(format!(
-                    "sample for edge index {edge}, but only {} edge(s) cross",
-                    pubs.len()
-                ));
-            };
-            if bytes.len() != last.len() * 8 {
-                return Err(format!(
-                    "sample of edge {}.{} has {} bytes, expected {} elements",
-                    e.module,
-                    e.kind,
-                    bytes.len(),
-                    e.width
-                ));
-            }
+            let i = sample_edge(dir, pubs.len(), last, edge, bytes.len())?;
+            let (p, last) = (&mut pubs[i], &mut last[i]);
             known[i] = true;
             let stamp = now.saturating_sub(age_ns).max(1);
             if let Err(err) = p.send_bytes(&bytes, stamp, flags) {
