@@ -277,6 +277,28 @@ mod tests {
         }
     }
 
+    impl Trickle {
+        fn new(data: Vec<u8>, step: usize) -> Trickle {
+            Trickle {
+                data,
+                at: 0,
+                step,
+                timed_out: false,
+            }
+        }
+    }
+
+    /// The frames of `msgs`, one after another, as on the wire.
+    fn encoded(msgs: &[Message<'_>]) -> Vec<u8> {
+        let mut data = Vec::new();
+        let mut one = Vec::new();
+        for m in msgs {
+            frame::encode(m, &mut one).unwrap();
+            data.extend_from_slice(&one);
+        }
+        data
+    }
+
     /// Accepts at most `step` bytes per call, so vectored writes must go on where they stopped.
     struct Narrow {
         out: Vec<u8>,
@@ -320,19 +342,9 @@ mod tests {
     #[test]
     fn frames_survive_timeouts_in_the_middle() {
         let msgs = messages();
-        let mut data = Vec::new();
-        let mut one = Vec::new();
-        for m in &msgs {
-            frame::encode(m, &mut one).unwrap();
-            data.extend_from_slice(&one);
-        }
+        let data = encoded(&msgs);
         for step in [7, 777, 100_000] {
-            let mut src = Trickle {
-                data: data.clone(),
-                at: 0,
-                step,
-                timed_out: false,
-            };
+            let mut src = Trickle::new(data.clone(), step);
             let mut r = FrameReader::new();
             let mut got = Vec::new();
             while got.len() < msgs.len() {
@@ -360,19 +372,9 @@ mod tests {
             flags: 0,
             bytes: Cow::Owned(frame::f64_bytes(&small).to_vec()),
         });
-        let mut data = Vec::new();
-        let mut one = Vec::new();
-        for m in &msgs {
-            frame::encode(m, &mut one).unwrap();
-            data.extend_from_slice(&one);
-        }
+        let data = encoded(&msgs);
         for step in [7, 777, 100_000] {
-            let mut src = Trickle {
-                data: data.clone(),
-                at: 0,
-                step,
-                timed_out: false,
-            };
+            let mut src = Trickle::new(data.clone(), step);
             let mut r = FrameReader::new();
             let mut got = Vec::new();
             let mut heads = 0;
