@@ -11,16 +11,13 @@
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context;
 use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
-use mca_runtime::{RunOptions, run_part};
 
-use super::{clean_prefix, emit, ping_echo_toml, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -146,26 +143,8 @@ fn bridged_rounds(
     let _echo = spawn_peer(&["part", path_s, "echo", "--prefix", pb])?;
     let _bridge_b = spawn_peer(&["bridge", path_s, "--host", "b", "--prefix", pb])?;
     let _bridge_a = spawn_peer(&["bridge", path_s, "--host", "a", "--prefix", pa])?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let opts = RunOptions {
-        prefix: pa.to_string(),
-        stop: stop.clone(),
-        duration: None,
-    };
-    let _ = mca_demo_modules::ping_stats();
-    let runner = std::thread::spawn(move || run_part(&sys, "ping", &registry, &opts, |_| {}));
-    let started = Instant::now();
-    let mut rtts = Vec::new();
     let want = a.rounds + a.warmup;
-    while rtts.len() < want && started.elapsed() < Duration::from_secs(180) {
-        std::thread::sleep(Duration::from_millis(20));
-        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
-    }
-    stop.store(true, Ordering::SeqCst);
-    let _ = runner.join();
-    if rtts.len() < want {
-        anyhow::bail!("bridged ping-pong made only {} round trips", rtts.len());
-    }
+    let mut rtts = ping_rounds(sys, registry, pa, want, Duration::from_secs(180), "bridged")?;
     rtts.truncate(want);
     Ok(rtts.split_off(a.warmup))
 }

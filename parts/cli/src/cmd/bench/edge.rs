@@ -3,14 +3,12 @@
 //! parts, both spinning. Targets: `ratio_p50` <= 1.10, `ratio_p99` <= 1.20.
 
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use mca_runtime::stats::percentile;
-use mca_runtime::{RunOptions, Transport, rawbench, run_part};
+use mca_runtime::{Transport, rawbench};
 
-use super::{clean_prefix, emit, ping_echo_toml, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -71,27 +69,16 @@ fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u6
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let path_s = path.display().to_string();
     let _peer = spawn_peer(&["part", &path_s, "echo", "--prefix", prefix])?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let opts = RunOptions {
-        prefix: prefix.to_string(),
-        stop: stop.clone(),
-        duration: None,
-    };
-    let _ = mca_demo_modules::ping_stats();
-    let runner = std::thread::spawn(move || run_part(&sys, "ping", &registry, &opts, |_| {}));
-    let started = Instant::now();
-    let mut rtts = Vec::new();
-    while rtts.len() < a.rounds + a.warmup && started.elapsed() < Duration::from_secs(120) {
-        std::thread::sleep(Duration::from_millis(20));
-        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
-    }
-    stop.store(true, Ordering::SeqCst);
-    let _ = runner.join();
+    let rtts = ping_rounds(
+        sys,
+        registry,
+        prefix,
+        a.rounds + a.warmup,
+        Duration::from_secs(120),
+        "framework",
+    );
     let _ = std::fs::remove_dir_all(&dir);
-    if rtts.len() < a.rounds + a.warmup {
-        anyhow::bail!("framework ping-pong made only {} round trips", rtts.len());
-    }
-    Ok(rtts.split_off(a.warmup))
+    Ok(rtts?.split_off(a.warmup))
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {

@@ -124,6 +124,43 @@ pub(crate) fn clean_prefix(prefix: &str) {
     }
 }
 
+/// Runs part `ping` of `sys` in this process under `prefix` until its `bench.ping` has measured
+/// `want` round trips or `timeout` has passed, then stops it. Returns the round trips in order
+/// (the last poll may bring a few more than `want`); fewer than `want` is an error naming `what`.
+pub(crate) fn ping_rounds(
+    sys: mca_config::System,
+    registry: mca_core::Registry,
+    prefix: &str,
+    want: usize,
+    timeout: std::time::Duration,
+    what: &str,
+) -> anyhow::Result<Vec<u64>> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let stop = Arc::new(AtomicBool::new(false));
+    let opts = mca_runtime::RunOptions {
+        prefix: prefix.to_string(),
+        stop: stop.clone(),
+        duration: None,
+    };
+    // Round trips of an earlier case of this process are not this one's.
+    let _ = mca_demo_modules::ping_stats();
+    let runner =
+        std::thread::spawn(move || mca_runtime::run_part(&sys, "ping", &registry, &opts, |_| {}));
+    let started = std::time::Instant::now();
+    let mut rtts = Vec::new();
+    while rtts.len() < want && started.elapsed() < timeout {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
+    }
+    stop.store(true, Ordering::SeqCst);
+    let _ = runner.join();
+    if rtts.len() < want {
+        anyhow::bail!("{what} ping-pong made only {} round trips", rtts.len());
+    }
+    Ok(rtts)
+}
+
 /// A unique prefix per benchmark run so concurrent runs never meet.
 pub(crate) fn unique_prefix(what: &str) -> String {
     format!("bench-{what}-{}", std::process::id())
