@@ -1,38 +1,11 @@
 //! `mca bench blackboard` end to end: two processes, both sides measured, nothing left behind.
 //! Checks the report's shape and counts, never its timings (those are the benchmark's job).
 
-use std::process::Stdio;
-
-use crate::util::{mca, shm_files};
+use crate::util::{bench_json, shm_files};
 
 #[test]
 fn bench_blackboard_reports_every_case_for_both_sides() {
-    let child = mca()
-        .args([
-            "bench",
-            "blackboard",
-            "--json",
-            "--writes",
-            "200",
-            "--runs",
-            "1",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starting mca");
-    let pid = child.id();
-    let out = child.wait_with_output().expect("mca bench blackboard");
-    // 2 means "ran, targets not met": a debug build on a loaded machine may miss them.
-    assert!(
-        matches!(out.status.code(), Some(0 | 2)),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("a JSON line"))
-        .collect();
+    let (pid, lines) = bench_json(&["blackboard", "--json", "--writes", "200", "--runs", "1"]);
     let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
     assert_eq!(
         cases,

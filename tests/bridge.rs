@@ -9,7 +9,7 @@ use std::process::{Child, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
+use crate::util::{Launch, bench_json, kill, mca, prefix, root, shm_files, tempdir};
 
 /// A loopback port free right now.
 fn free_port() -> u16 {
@@ -17,6 +17,15 @@ fn free_port() -> u16 {
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
         .expect("a free port")
+}
+
+/// System `name` on hosts `a` and `b` (fresh loopback ports), followed by `rest`.
+fn hosts_a_b(name: &str, rest: &str) -> String {
+    let (pa, pb) = (free_port(), free_port());
+    format!(
+        "[system]\nname = \"{name}\"\n[hosts.a]\naddress = \"127.0.0.1:{pa}\"\n\
+         [hosts.b]\naddress = \"127.0.0.1:{pb}\"\n{rest}"
+    )
 }
 
 /// demo-two-hosts.toml with fresh ports, plus `extra` lines per host (TLS files).
@@ -366,14 +375,23 @@ fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
-/// The pattern reader's sensor output (`version`, `torn`) on one host, once it has read.
-fn pattern_seen(prefix: &str) -> Option<(f64, f64)> {
+/// The elements (`name`, `value`, ...) of one edge of a module on one host, as
+/// `mca admin show --json` gives them.
+fn shown_edge(prefix: &str, module: &str, edge: &str) -> Option<Vec<serde_json::Value>> {
     let out = mca()
-        .args(["admin", "show", "pr", "--json", "--prefix", prefix])
+        .args(["admin", "show", module, "--json", "--prefix", prefix])
         .output()
         .ok()?;
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
-    let so = v["edges"]["sensor_out"].as_array()?;
+    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    match v["edges"][edge].take() {
+        serde_json::Value::Array(elements) => Some(elements),
+        _ => None,
+    }
+}
+
+/// The pattern reader's sensor output (`version`, `torn`) on one host, once it has read.
+fn pattern_seen(prefix: &str) -> Option<(f64, f64)> {
+    let so = shown_edge(prefix, "pr", "sensor_out")?;
     let get = |n: &str| so.iter().find(|e| e["name"] == n)?["value"].as_f64();
     Some((get("version")?, get("torn")?))
 }
@@ -381,21 +399,15 @@ fn pattern_seen(prefix: &str) -> Option<(f64, f64)> {
 #[test]
 fn a_remote_blackboard_keeps_its_writers_version_numbers() {
     let tmp = tempdir("bridge-bbver");
-    let (pa, pb) = (free_port(), free_port());
     // The writer puts its version number into every word of each version; the reader on the
     // other host counts versions whose words disagree with their number as torn. With the
     // bridge renumbering versions, every one after the first dropped version would be torn.
     let cfg = tmp.join("bbver.toml");
     std::fs::write(
         &cfg,
-        format!(
-            r#"[system]
-name = "bbver"
-[hosts.a]
-address = "127.0.0.1:{pa}"
-[hosts.b]
-address = "127.0.0.1:{pb}"
-[parts.w]
+        hosts_a_b(
+            "bbver",
+            r#"[parts.w]
 host = "a"
 [parts.w.threads.main]
 cycle = "1ms"
@@ -406,14 +418,14 @@ cycle = "10ms"
 [modules.pw]
 type = "blackboard.pattern_writer"
 part = "w"
-params = {{ size = 65536 }}
+params = { size = 65536 }
 [modules.pr]
 type = "blackboard.pattern_reader"
 part = "r"
 [blackboards.pat]
 writer = "pw.area"
 readers = ["pr.area"]
-"#
+"#,
         ),
     )
     .expect("write config");
@@ -733,26 +745,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
 
 #[test]
 fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
-    let child = mca()
-        .args([
-            "bench", "bridge", "--json", "--rounds", "200", "--warmup", "20",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starting mca");
-    let pid = child.id();
-    let out = child.wait_with_output().expect("mca bench bridge");
-    // 2 means "ran, targets not met": timings are the benchmark's business, not this test's.
-    assert!(
-        matches!(out.status.code(), Some(0 | 2)),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("a JSON line"))
-        .collect();
+    let (pid, lines) = bench_json(&["bridge", "--json", "--rounds", "200", "--warmup", "20"]);
     let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
     assert_eq!(cases, ["64B", "64KiB"]);
     for l in &lines {
@@ -777,15 +770,9 @@ fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
     }
 }
 
-/// One edge of a module on one host as `mca admin show --json` gives it.
+/// The values of one edge of a module on one host.
 fn edge_values(prefix: &str, module: &str, edge: &str) -> Option<Vec<f64>> {
-    let out = mca()
-        .args(["admin", "show", module, "--json", "--prefix", prefix])
-        .output()
-        .ok()?;
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
-    v["edges"][edge]
-        .as_array()?
+    shown_edge(prefix, module, edge)?
         .iter()
         .map(|e| e["value"].as_f64())
         .collect()
@@ -799,21 +786,16 @@ fn is_ping_pattern(v: &[f64], width: usize) -> bool {
 #[test]
 fn a_wide_edge_crosses_hosts_element_for_element_both_ways() {
     let tmp = tempdir("bridge-wide");
-    let (pa, pb) = (free_port(), free_port());
     // 2048 elements (16 KiB): above the size the receiving bridge reads straight from its
     // socket into the shared-memory sample, in pieces as they arrive.
     let width = 2048;
     let cfg = tmp.join("wide.toml");
     std::fs::write(
         &cfg,
-        format!(
-            r#"[system]
-name = "wide"
-[hosts.a]
-address = "127.0.0.1:{pa}"
-[hosts.b]
-address = "127.0.0.1:{pb}"
-[parts.ping]
+        hosts_a_b(
+            "wide",
+            &format!(
+                r#"[parts.ping]
 host = "a"
 [parts.ping.threads.main]
 cycle = "10ms"
@@ -836,6 +818,7 @@ to = "echo.control_in"
 from = "echo.sensor_out"
 to = "ping.sensor_in"
 "#
+            ),
         ),
     )
     .expect("write config");

@@ -166,3 +166,28 @@ impl Drop for Launch {
         }
     }
 }
+
+/// Runs `mca bench ARGS` and returns its pid and its JSON lines. Exit status 2 means "ran,
+/// targets not met": timings are the benchmark's business, not a test's (a debug build on a
+/// loaded machine may miss them).
+pub fn bench_json(args: &[&str]) -> (u32, Vec<serde_json::Value>) {
+    let child = mca()
+        .arg("bench")
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starting mca");
+    let pid = child.id();
+    let out = child.wait_with_output().expect("mca bench");
+    assert!(
+        matches!(out.status.code(), Some(0 | 2)),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    (pid, lines)
+}
