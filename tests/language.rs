@@ -226,14 +226,21 @@ fn the_language_demo_shows_every_mode_through_real_processes() {
             Err(e) => panic!("cannot start mca: {e}"),
         }
     };
+    // A failed `admin show` says why, rather than passing on a NaN that fails as a wrong value.
     let value = |path: &str| -> f64 {
         let out = mca()
             .args(["admin", "show", path, "--json", "--prefix", &p])
-            .output();
-        out.ok()
-            .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok())
-            .and_then(|v| v["element"]["value"].as_f64())
-            .unwrap_or(f64::NAN)
+            .output()
+            .expect("mca admin show");
+        let v = serde_json::from_slice::<serde_json::Value>(&out.stdout).ok();
+        match v.and_then(|v| v["element"]["value"].as_f64()) {
+            Some(x) => x,
+            None => panic!(
+                "admin show {path}: {}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            ),
+        }
     };
     let pad = |request: &str| {
         let mut args = vec!["tactile", "pad", "--wait", "20"];
