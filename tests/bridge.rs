@@ -319,7 +319,10 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
     // The supervisor on ops read the plant's trace blackboard written on robot: versions keep
-    // coming, and they are fresh (the plant writes every 1 ms cycle).
+    // coming, and they are fresh. The plant writes a version every 100 ms and the supervisor
+    // reads every 100 ms at whatever phase the two processes started in, so a fresh version is
+    // anywhere from 0 to 100 ms old plus the crossing; one left behind by a stalled link is two
+    // writes (200 ms) or more old.
     let versions = trace_versions(&out);
     assert!(
         versions.len() >= 5,
@@ -329,7 +332,7 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
         versions.windows(2).all(|w| w[1].0 > w[0].0),
         "trace versions did not advance: {versions:?}"
     );
-    let fresh = versions.iter().filter(|(_, age)| *age < 100.0).count();
+    let fresh = versions.iter().filter(|(_, age)| *age < 200.0).count();
     assert!(
         fresh * 2 > versions.len(),
         "trace versions mostly old: {versions:?}"
