@@ -257,6 +257,7 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
         grown(&shm_classes(&p)).is_empty()
     });
     let after = shm_classes(&p);
+    let holders = settled.is_none().then(|| shm_holders(&p, ".connection"));
     let out = stop(run, &dir);
     let f = |d: &Duration| d.as_secs_f64() * 1e3;
     for (part, noticed, stale_at, bound, restarted, fresh) in &timeline {
@@ -278,8 +279,9 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
     );
     assert!(
         settled.is_some(),
-        "shared memory grew over {cycles} restarts: {:?}",
-        grown(&after)
+        "shared memory grew over {cycles} restarts: {:?}; connections and who maps them: {:#?}",
+        grown(&after),
+        holders
     );
     assert!(
         shm_files(&p).is_empty(),
@@ -293,6 +295,36 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
         cycles,
         "{out}"
     );
+}
+
+/// Each shared-memory file of a prefix whose name ends in `kind`, with the command lines of
+/// the processes that have it mapped (none: nobody will remove it).
+fn shm_holders(p: &str, kind: &str) -> Vec<(String, Vec<String>)> {
+    let procs: Vec<(String, String)> = std::fs::read_dir("/proc")
+        .map(|d| {
+            d.flatten()
+                .filter_map(|e| {
+                    let dir = e.path();
+                    let maps = std::fs::read_to_string(dir.join("maps")).ok()?;
+                    let cmd = std::fs::read(dir.join("cmdline")).ok()?;
+                    let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+                    Some((cmd, maps))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    shm_files(p)
+        .into_iter()
+        .filter(|f| f.ends_with(kind))
+        .map(|f| {
+            let who = procs
+                .iter()
+                .filter(|(_, maps)| maps.contains(&f))
+                .map(|(cmd, _)| cmd.trim().to_string())
+                .collect();
+            (f, who)
+        })
+        .collect()
 }
 
 /// Shared-memory files of a prefix counted by kind (the file name's extension: data segments,

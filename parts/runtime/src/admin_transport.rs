@@ -46,18 +46,9 @@ fn open(
     TransportError,
 > {
     let sn = ServiceName::new(name).map_err(|e| err("service name", name, e))?;
-    // Every port's connection carries a used-chunk list of (chunks per server segment) x (255
-    // possible segments of a growing, power-of-two data segment), and that product is the cost
-    // of connecting a new admin tool: with iceoryx2's defaults (768 chunks at 16 clients) it was
-    // 0.3 s of CPU per `mca admin` call in a debug build and over 1.5 s on a loaded machine.
-    // The admin protocol needs far less: a client has one request out per part (two while a
-    // fresh client resends), and each request gets exactly one answer, taken at once.
     node.service_builder(&sn)
         .request_response::<Bytes, Bytes>()
         .max_clients(16)
-        .max_active_requests_per_client(2)
-        .max_response_buffer_size(1)
-        .max_borrowed_responses_per_pending_response(1)
         .open_or_create()
         .map_err(|e| err("request-response service", name, e))
 }
@@ -98,7 +89,6 @@ impl AdminServer {
         let name = admin_service(t.prefix(), part);
         let server = open(&node, &name)?
             .server_builder()
-            .max_loaned_responses_per_request(1)
             .initial_max_slice_len(INITIAL)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
