@@ -6,7 +6,7 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::Mutex;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use mca_core::*;
@@ -99,6 +99,9 @@ fn registry() -> Registry {
     r
 }
 
+/// Cycles a part that keeps running runs for (its neighbour's count when it is stopped).
+const CYCLES: u64 = 30;
+
 struct Outcome {
     failed: bool,
     cycles: u64,
@@ -129,12 +132,25 @@ params = {{ id = {} }}
     );
     let reg = registry();
     let sys = mca_config::load_str("policy.toml", &text, &reg).expect("config");
+    // The part runs until its healthy neighbour has counted CYCLES cycles, not for a fixed
+    // time: every panic in a debug build with RUST_BACKTRACE set prints a backtrace, which on a
+    // loaded machine took longer than the whole 400 ms run once allowed.
     let opts = RunOptions {
         prefix: format!("t-policy-{id}-{}", std::process::id()),
         stop: Arc::new(AtomicBool::new(false)),
-        duration: Some(Duration::from_millis(400)),
+        duration: Some(Duration::from_secs(60)),
     };
+    let stop = opts.stop.clone();
+    let watcher = std::thread::spawn(move || {
+        while !stop.load(Ordering::Relaxed) && seen(id + 1) < CYCLES {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        stop.store(true, Ordering::Relaxed);
+    });
     let report = run_part(&sys, "p", &reg, &opts, |_| {}).expect("part runs");
+    // A part stopped by its policy ends before the neighbour's count: end the watcher too.
+    opts.stop.store(true, Ordering::Relaxed);
+    let _ = watcher.join();
     // The prefix's iceoryx2 management file outlives its last node (the launcher removes it
     // for launched systems); this part ran in-process, so remove it here.
     let want = format!("mca_{}_", opts.prefix);
@@ -166,7 +182,7 @@ fn ignore_keeps_the_part_and_its_other_modules_running_through_panics() {
     assert_eq!(o.module_errors, o.cycles - 5);
     assert_eq!(o.counter, o.cycles);
     assert!(
-        o.cycles > 20,
+        o.cycles >= CYCLES,
         "the part went on cycling: {} cycles",
         o.cycles
     );
@@ -178,7 +194,7 @@ fn skip_cycle_keeps_the_part_running_through_errors() {
     assert!(!o.failed);
     assert_eq!(o.module_errors, o.cycles - 5);
     assert_eq!(o.counter, o.cycles);
-    assert!(o.cycles > 20, "{} cycles", o.cycles);
+    assert!(o.cycles >= CYCLES, "{} cycles", o.cycles);
 }
 
 #[test]
