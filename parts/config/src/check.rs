@@ -728,6 +728,35 @@ fn resolve(
     Err(unknown("module or group", name, &known))
 }
 
+/// The element names of a whole edge path (`MODULE.EDGE` or `GROUP.EDGE`), in the order
+/// [`resolve`] lists its positions: a module's in its type's order, a group's exposed names in
+/// their table's (sorted) order.
+fn edge_names(sys: &System, raw_groups: &[Named<'_, RawGroup>], path: &str) -> Vec<String> {
+    let mut it = path.splitn(3, '.');
+    let (Some(name), Some(kind)) = (it.next(), it.next().and_then(EdgeKind::parse)) else {
+        return Vec::new();
+    };
+    if let Some(m) = sys.module_by_name(name) {
+        return sys.modules[m]
+            .interface
+            .edge(kind)
+            .names()
+            .map(str::to_string)
+            .collect();
+    }
+    let Some(g) = raw_groups.iter().find(|g| g.name == name) else {
+        return Vec::new();
+    };
+    let g = g.value;
+    let table = match kind {
+        EdgeKind::ControlIn => &g.control_in,
+        EdgeKind::ControlOut => &g.control_out,
+        EdgeKind::SensorIn => &g.sensor_in,
+        EdgeKind::SensorOut => &g.sensor_out,
+    };
+    table.keys().cloned().collect()
+}
+
 fn check_exposed(
     ck: &mut Checker<'_>,
     sys: &System,
@@ -797,25 +826,31 @@ fn check_edge(
             );
             return;
         }
-        tpos = Vec::with_capacity(fpos.len());
-        for f in &fpos {
-            let Some(r) = f.first() else { continue };
-            let Some(name) = sys.modules[r.module]
-                .interface
-                .edge(r.kind)
-                .names()
-                .nth(r.element)
-            else {
-                continue;
-            };
-            match resolve(sys, raw_groups, &format!("{}.{name}", e.to.get_ref()), 0) {
-                Ok((_, p)) => tpos.extend(p),
-                Err(k) => {
-                    ck.err(to_loc.clone(), k);
+        // The names of both whole edges, in the order `resolve` gave their positions, and a
+        // map of the consumer's: one pass over each side, not a search of the consumer edge per
+        // producer element (quadratic in the width).
+        let from_names = edge_names(sys, raw_groups, e.from.get_ref());
+        let to_names = edge_names(sys, raw_groups, e.to.get_ref());
+        let consumer: HashMap<&str, &Vec<ElemRef>> = to_names
+            .iter()
+            .map(String::as_str)
+            .zip(tpos.iter())
+            .collect();
+        let mut matched = Vec::with_capacity(fpos.len());
+        for name in &from_names {
+            match consumer.get(name.as_str()) {
+                Some(p) => matched.push((*p).clone()),
+                None => {
+                    // The message (with near names) is the one a path to that element gets.
+                    let path = format!("{}.{name}", e.to.get_ref());
+                    if let Err(k) = resolve(sys, raw_groups, &path, 0) {
+                        ck.err(to_loc.clone(), k);
+                    }
                     return;
                 }
             }
         }
+        tpos = matched;
     }
     if !fk.is_output() {
         ck.invalid(

@@ -303,3 +303,43 @@ fn a_wide_edge_of_distinct_names_is_accepted() {
     let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).expect("valid");
     assert!(sys.modules.iter().any(|m| m.name == "w"));
 }
+
+#[test]
+fn by_name_over_wide_edges_pairs_every_element_with_its_namesake() {
+    // 8192 producer elements into a 16 384-element consumer: every d_i lands on the consumer's
+    // d_i, and the consumer's upper half has no producer.
+    let extra = "[modules.w]\ntype = \"bench.ping\"\npart = \"a\"\nparams = { width = 8192 }\n\
+        [modules.e]\ntype = \"bench.echo\"\npart = \"b\"\nparams = { width = 16384 }\n\
+        [[edges]]\nfrom = \"w.control_out\"\nto = \"e.control_in\"\nby_name = true\n";
+    let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).expect("valid");
+    let pairs = &sys.connections[0].pairs;
+    assert_eq!(pairs.len(), 8192);
+    assert!(
+        pairs
+            .iter()
+            .enumerate()
+            .all(|(i, &(f, t))| f == i && t == i)
+    );
+    // The other way round the consumer lacks d_8192 and up: refused, naming the first missing one.
+    let extra = "[modules.w]\ntype = \"bench.ping\"\npart = \"a\"\nparams = { width = 16384 }\n\
+        [modules.e]\ntype = \"bench.echo\"\npart = \"b\"\nparams = { width = 8192 }\n\
+        [[edges]]\nfrom = \"w.control_out\"\nto = \"e.control_in\"\nby_name = true\n";
+    let msg = errors(extra).to_string();
+    assert!(msg.contains("e.control_in.d8192"), "{msg}");
+}
+
+#[test]
+fn by_name_from_a_group_uses_the_names_the_group_exposes() {
+    // The group shows the plant's position as `position` and its velocity as `speed`; the
+    // supervisor reads `position` only, so only a by_name edge from the group's own names fits.
+    let extra = "[groups.axis]\n[groups.axis.sensor_out]\nposition = \"plant.sensor_out.position\"\n\
+        [modules.sup]\ntype = \"demo.supervisor\"\npart = \"b\"\n\
+        [[edges]]\nfrom = \"axis.sensor_out\"\nto = \"sup.sensor_in\"\nby_name = true\n";
+    let sys = load_str("t.toml", &format!("{BASE}{extra}"), &registry()).expect("valid");
+    assert_eq!(sys.connections[0].pairs, vec![(0, 0)]);
+    let extra = "[groups.axis]\n[groups.axis.sensor_out]\nx = \"plant.sensor_out.position\"\n\
+        [modules.sup]\ntype = \"demo.supervisor\"\npart = \"b\"\n\
+        [[edges]]\nfrom = \"axis.sensor_out\"\nto = \"sup.sensor_in\"\nby_name = true\n";
+    let msg = errors(extra).to_string();
+    assert!(msg.contains("sup.sensor_in.x"), "{msg}");
+}
