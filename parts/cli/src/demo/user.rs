@@ -90,6 +90,8 @@ impl Director<'_> {
             return Err("direct mode scales are zero: the pad cannot move the hand".into());
         }
         let max = s.max_strokes.unwrap_or(20);
+        // Where the hand was before each stroke, for the message when it never gets there.
+        let mut tried = Vec::new();
         for stroke in 0..=max {
             let tcp = self.vec3(&s.tcp)?;
             let target = self.vec3(&s.target)?;
@@ -104,9 +106,10 @@ impl Director<'_> {
             if stroke == max {
                 break;
             }
-            let done = self
-                .value(&format!("{}.sensor_out.done_seq", s.pad))
-                .map_err(|e| format!("{e:#}"))?;
+            tried.push(format!(
+                "tool {:.3},{:.3},{:.3} error {:+.3},{:+.3},{:+.3}",
+                tcp[0], tcp[1], tcp[2], e[0], e[1], e[2]
+            ));
             let exy = (e[0] * e[0] + e[1] * e[1]).sqrt();
             if exy > 0.7 * s.tol {
                 // Pad away (up, towards row 0) is robot +x, pad right is robot -y.
@@ -124,7 +127,7 @@ impl Director<'_> {
                     clamp(ROWS / 2.0 - dr / 2.0, ROWS),
                 );
                 let over = (len.min(MAX_STROKE_MM) / STROKE_MM_S).max(1.0);
-                self.pad(
+                let reply = self.pad(
                     &s.pad,
                     &format!(
                         "draw middle {sc:.2},{sr:.2} {:.2},{:.2} over {over:.2}",
@@ -132,7 +135,13 @@ impl Director<'_> {
                         sr + dr
                     ),
                 )?;
-                self.pad_done(&s.pad, done + 1.0, Duration::from_secs_f64(over + 10.0))?;
+                // Wait for the count the pad names for this stroke, not for one more than the
+                // count read before it: an item still playing (the corner press that entered
+                // direct mode) would end that wait, and every later stroke would then be
+                // planned from where the hand was before the stroke still under way.
+                let finished = done_seq_target(&reply)
+                    .ok_or_else(|| format!("the pad's answer names no done_seq: {reply}"))?;
+                self.pad_done(&s.pad, finished, Duration::from_secs_f64(over + 10.0))?;
             } else {
                 // z: the middle finger rests, the index (left, up) or ring (right, down) finger
                 // beside it sets the speed.
@@ -156,10 +165,37 @@ impl Director<'_> {
         let tcp = self.vec3(&s.tcp)?;
         let target = self.vec3(&s.target)?;
         Err(format!(
-            "the hand did not get within {:.1} cm of the target in {max} strokes (tool {:?}, target {:?})",
+            "the hand did not get within {:.1} cm of the target in {max} strokes (tool {:?}, target {:?}); before each stroke: {}",
             s.tol * 100.0,
             tcp,
-            (0..3).map(|k| target[k] + s.offset[k]).collect::<Vec<_>>()
+            (0..3).map(|k| target[k] + s.offset[k]).collect::<Vec<_>>(),
+            tried.join("; ")
         ))
+    }
+}
+
+/// The `done_seq` a pad's answer to a queued item says it reaches when that item is finished
+/// ("... done_seq reaches 7 when it is finished").
+fn done_seq_target(reply: &str) -> Option<f64> {
+    let rest = reply.split("done_seq reaches ").nth(1)?;
+    rest.split_whitespace()
+        .next()?
+        .parse::<u64>()
+        .ok()
+        .map(|n| n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::done_seq_target;
+
+    #[test]
+    fn the_pads_answer_names_the_count_to_wait_for() {
+        let r = "queued a path of 2 point(s); done_seq reaches 7 when it is finished";
+        assert_eq!(done_seq_target(r), Some(7.0));
+        let r = "queued 2: h stop; done_seq reaches 12 when they are finished";
+        assert_eq!(done_seq_target(r), Some(12.0));
+        assert_eq!(done_seq_target("middle at 8.00,6.00"), None);
+        assert_eq!(done_seq_target("done_seq reaches soon"), None);
     }
 }
