@@ -677,12 +677,7 @@ fn resolve(
             )));
         }
         let g = raw_groups[gi].value;
-        let table = match kind {
-            EdgeKind::ControlIn => &g.control_in,
-            EdgeKind::ControlOut => &g.control_out,
-            EdgeKind::SensorIn => &g.sensor_in,
-            EdgeKind::SensorOut => &g.sensor_out,
-        };
+        let table = g.exposed(kind);
         let resolve_el = |el: &str, targets: &OneOrMany| -> Result<Vec<ElemRef>, ConfigErrorKind> {
             let mut refs = Vec::new();
             for t in targets.items() {
@@ -747,14 +742,7 @@ fn edge_names(sys: &System, raw_groups: &[Named<'_, RawGroup>], path: &str) -> V
     let Some(g) = raw_groups.iter().find(|g| g.name == name) else {
         return Vec::new();
     };
-    let g = g.value;
-    let table = match kind {
-        EdgeKind::ControlIn => &g.control_in,
-        EdgeKind::ControlOut => &g.control_out,
-        EdgeKind::SensorIn => &g.sensor_in,
-        EdgeKind::SensorOut => &g.sensor_out,
-    };
-    table.keys().cloned().collect()
+    g.value.exposed(kind).keys().cloned().collect()
 }
 
 fn check_exposed(
@@ -768,12 +756,7 @@ fn check_exposed(
     let mut out = Vec::new();
     let name = &raw_groups[gi].name;
     for kind in EdgeKind::ALL {
-        let table = match kind {
-            EdgeKind::ControlIn => &g.control_in,
-            EdgeKind::ControlOut => &g.control_out,
-            EdgeKind::SensorIn => &g.sensor_in,
-            EdgeKind::SensorOut => &g.sensor_out,
-        };
+        let table = g.exposed(kind);
         for (el, t) in table {
             match resolve(
                 sys,

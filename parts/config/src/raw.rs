@@ -110,6 +110,19 @@ pub struct RawGroup {
     pub sensor_out: BTreeMap<String, Spanned<OneOrMany>>,
 }
 
+impl RawGroup {
+    /// The group's exposed elements of one edge kind, by name.
+    pub fn exposed(&self, kind: mca_core::EdgeKind) -> &BTreeMap<String, Spanned<OneOrMany>> {
+        use mca_core::EdgeKind;
+        match kind {
+            EdgeKind::ControlIn => &self.control_in,
+            EdgeKind::ControlOut => &self.control_out,
+            EdgeKind::SensorIn => &self.sensor_in,
+            EdgeKind::SensorOut => &self.sensor_out,
+        }
+    }
+}
+
 /// A group's exposed input element may fan out to several children.
 #[derive(Debug, Deserialize, Clone)]
 #[serde(untagged)]
