@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use crate::util::{Launch, kill, mca, prefix, root, shm_files, tempdir};
+use crate::util::{Launch, bench_json, kill, mca, prefix, root, shm_files, tempdir};
 
 /// The cycles a part's thread reported at its end: "thread main: N cycles at R Hz".
 fn cycles_of(out: &str, part: &str) -> u64 {
@@ -325,5 +325,46 @@ fn graph_formats_show_every_module_and_edge() {
                 "{s}"
             ),
         }
+    }
+}
+
+/// `mca bench edge` with small counts: both cases, both sides, every block counted alike, and
+/// nothing left in /dev/shm. Its timings are the benchmark's business, not this test's.
+#[test]
+fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
+    let (pid, lines) = bench_json(&[
+        "edge", "--json", "--rounds", "300", "--blocks", "3", "--warmup", "20",
+    ]);
+    let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
+    assert_eq!(cases, ["8B", "4KiB"]);
+    for l in &lines {
+        assert_eq!(
+            (l["samples"].as_u64(), l["baseline_samples"].as_u64()),
+            (Some(300), Some(300)),
+            "100 round trips per block and side: {l}"
+        );
+        assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
+        for k in ["block_p50_ns", "baseline_block_p50_ns"] {
+            let blocks = l[k].as_array().map(Vec::as_slice).unwrap_or_default();
+            assert_eq!(blocks.len(), 3, "{k} in {l}");
+            assert!(
+                blocks.iter().all(|b| b.as_f64().is_some_and(|v| v > 0.0)),
+                "{k} in {l}"
+            );
+        }
+        let (p50, b50, r50) = (
+            l["p50_ns"].as_f64().unwrap_or(0.0),
+            l["baseline_p50_ns"].as_f64().unwrap_or(0.0),
+            l["ratio_p50"].as_f64().unwrap_or(0.0),
+        );
+        assert!(p50 > 0.0 && b50 > 0.0, "{l}");
+        assert!(
+            (r50 - p50 / b50).abs() < 1e-9,
+            "ratio_p50 is ours / baseline: {l}"
+        );
+    }
+    for width in [1, 512] {
+        let prefix = format!("bench-edge{width}-{pid}");
+        assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));
     }
 }

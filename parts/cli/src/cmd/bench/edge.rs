@@ -15,11 +15,15 @@ pub struct Args {
     /// Print one JSON object per case.
     #[arg(long)]
     json: bool,
-    /// Measured round trips per case and side.
-    #[arg(long, default_value_t = 20_000)]
+    /// Measured round trips per case and side, in all blocks together.
+    #[arg(long, default_value_t = 40_000)]
     rounds: usize,
-    /// Round trips discarded first.
-    #[arg(long, default_value_t = 2_000)]
+    /// Blocks per case: baseline and framework take turns this many times, each block with
+    /// fresh peer processes, so a change in machine load between blocks hits both alike.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..))]
+    blocks: u16,
+    /// Round trips discarded at the start of every block.
+    #[arg(long, default_value_t = 500)]
     warmup: usize,
 }
 
@@ -51,15 +55,15 @@ cycle = "input"
     parts.to_string() + &ping_echo_toml(width, rounds)
 }
 
-fn raw_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {
+fn raw_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow::Result<Vec<u64>> {
     let w = width.to_string();
     let _peer = spawn_peer(&["bench", "raw-echo", "--prefix", prefix, "--width", &w])?;
     let t = Transport::new(prefix)?;
-    let rtts = rawbench::raw_ping(&t, width, a.warmup, a.rounds, Duration::from_secs(120))?;
+    let rtts = rawbench::raw_ping(&t, width, a.warmup, rounds, Duration::from_secs(120))?;
     Ok(rtts)
 }
 
-fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u64>> {
+fn framework_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow::Result<Vec<u64>> {
     let dir = std::env::temp_dir().join(format!("mca-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("edge-{width}.toml"));
@@ -73,28 +77,42 @@ fn framework_case(width: usize, a: &Args, prefix: &str) -> anyhow::Result<Vec<u6
         sys,
         registry,
         prefix,
-        a.rounds + a.warmup,
+        rounds + a.warmup,
         Duration::from_secs(120),
         "framework",
     );
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(rtts?.split_off(a.warmup))
+    // The last poll of `ping_rounds` brings more than asked; every block counts alike.
+    let mut rtts = rtts?.split_off(a.warmup);
+    rtts.truncate(rounds);
+    Ok(rtts)
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
     for (case, width) in [("8B", 1usize), ("4KiB", 512usize)] {
         let prefix = unique_prefix(&format!("edge{width}"));
-        // Alternate baseline and framework twice so drift in machine load hits both alike.
+        // Alternate baseline and framework block by block, each block with fresh processes
+        // and shared memory. On this project's 2-vCPU guests a block's level is set when it
+        // starts (medians of one block stay within ~10 %, those of two blocks differ up to
+        // 2x, for the raw baseline as much as for the framework), so only many blocks per
+        // side give both sides the same mix.
         let mut raw = Vec::new();
         let mut ours = Vec::new();
-        for _ in 0..2 {
-            let r = raw_case(width, &a, &prefix).and_then(|raw_rtts| {
+        let (mut raw_blocks, mut our_blocks) = (Vec::new(), Vec::new());
+        let blocks = usize::from(a.blocks);
+        let per_block = a.rounds.div_ceil(blocks).max(1);
+        let block_p50 = |v: &[u64]| percentile(v, 0.5) as f64 / 2.0;
+        for _ in 0..blocks {
+            let r = raw_case(width, &a, per_block, &prefix).and_then(|raw_rtts| {
+                raw_blocks.push(block_p50(&raw_rtts));
                 raw.extend(raw_rtts);
-                framework_case(width, &a, &prefix)
+                framework_case(width, &a, per_block, &prefix)
             });
             clean_prefix(&prefix);
-            ours.extend(r?);
+            let r = r?;
+            our_blocks.push(block_p50(&r));
+            ours.extend(r);
         }
         let half = |v: &[u64], q| percentile(v, q) as f64 / 2.0;
         let (p50, p99) = (half(&ours, 0.5), half(&ours, 0.99));
@@ -108,7 +126,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "bytes": width * 8,
                 "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
                 "p99_ns": p99, "baseline_p99_ns": b99, "ratio_p99": p99 / b99,
-                "samples": ours.len(), "baseline_samples": raw.len(),
+                "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
+                "block_p50_ns": our_blocks, "baseline_block_p50_ns": raw_blocks,
                 "target_ratio_p50": 1.10, "target_ratio_p99": 1.20, "target_met": met,
             }),
         );
