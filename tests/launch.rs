@@ -328,6 +328,49 @@ fn graph_formats_show_every_module_and_edge() {
     }
 }
 
+/// `mca bench cycle` in short blocks: the bare loop and the framework thread take turns, every
+/// block's samples are pooled, the rates and ratios come from them, and nothing is left in
+/// /dev/shm. Normal scheduling, so the test runs unprivileged; the lateness itself is the
+/// benchmark's business.
+#[test]
+fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
+    let (pid, lines) = bench_json(&[
+        "cycle",
+        "--json",
+        "--seconds",
+        "0.6",
+        "--blocks",
+        "3",
+        "--priority",
+        "0",
+    ]);
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    let l = &lines[0];
+    assert_eq!(l["case"].as_str(), Some("1kHz"), "{l}");
+    assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
+    // 200 deadlines per bare block; the framework thread runs for the same 0.2 s per block.
+    assert_eq!(l["baseline_samples"].as_u64(), Some(600), "{l}");
+    let samples = l["samples"].as_u64().unwrap_or(0);
+    assert!((540..=660).contains(&samples), "{l}");
+    for k in ["block_p50_us", "baseline_block_p50_us"] {
+        let blocks = l[k].as_array().map(Vec::as_slice).unwrap_or_default();
+        assert_eq!(blocks.len(), 3, "{k} in {l}");
+        assert!(
+            blocks.iter().all(|b| b.as_f64().is_some_and(|v| v >= 0.0)),
+            "{k} in {l}"
+        );
+    }
+    let f = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (f("ratio_p50") - f("p50_us") / f("baseline_p50_us").max(1e-3)).abs() < 1e-9,
+        "ratio_p50 is ours / baseline: {l}"
+    );
+    for k in ["rate_hz", "baseline_rate_hz"] {
+        assert!((900.0..1100.0).contains(&f(k)), "{k} in {l}");
+    }
+    assert!(shm_files(&format!("bench-cycle-{pid}")).is_empty());
+}
+
 /// `mca bench edge` with small counts: both cases, both sides, every block counted alike, and
 /// nothing left in /dev/shm. Its timings are the benchmark's business, not this test's.
 #[test]

@@ -66,6 +66,17 @@ pub struct Ping {
     rounds: u64,
     seq: u64,
     sent: Option<Instant>,
+    /// Round trips not yet handed to [`STATS`].
+    pending: Vec<u64>,
+}
+
+/// A round trip still pending when the part stops is not lost: this may wait, nothing is timed.
+impl Drop for Ping {
+    fn drop(&mut self) {
+        if let Ok(mut s) = STATS.lock() {
+            s.rtt_ns.append(&mut self.pending);
+        }
+    }
 }
 
 pub fn ping_descriptor() -> ModuleDescriptor {
@@ -87,6 +98,7 @@ pub fn ping_descriptor() -> ModuleDescriptor {
                 rounds: p.i64("rounds")? as u64,
                 seq: 0,
                 sent: None,
+                pending: Vec::new(),
             }))
         },
     }
@@ -103,10 +115,13 @@ impl Module for Ping {
         let back = io.sensor_in.get(0) as u64;
         let answered = self.sent.is_some() && back == self.seq && !io.sensor_in.is_stale(0);
         if answered && let Some(t) = self.sent.take() {
-            let ns = t.elapsed().as_nanos() as u64;
-            if let Ok(mut s) = STATS.lock() {
-                s.rtt_ns.push(ns);
-            }
+            self.pending.push(t.elapsed().as_nanos() as u64);
+        }
+        // Never wait for the thread that collects them: it may be off its core.
+        if !self.pending.is_empty()
+            && let Ok(mut s) = STATS.try_lock()
+        {
+            s.rtt_ns.append(&mut self.pending);
         }
         // No answer for a long time: the peer was not connected yet; send the next number.
         if self.sent.is_some_and(|t| t.elapsed().as_millis() > 50) {

@@ -37,7 +37,10 @@ pub struct Listings {
 impl Listings {
     /// This host's listing if it changed since `seen` (a dialler's last sent counter).
     pub fn local_since(&self, seen: u64) -> Option<(u64, String)> {
-        let l = self.local.lock().ok()?;
+        // Asked every round of a link thread's loop. Never wait: the listing thread that
+        // holds the lock may be kept off its core by a spinning thread, and the listing can
+        // go out next round.
+        let l = self.local.try_lock().ok()?;
         (l.0 != seen && l.0 != 0).then(|| l.clone())
     }
 

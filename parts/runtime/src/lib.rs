@@ -81,6 +81,8 @@ pub struct PartHandle {
 #[derive(Debug)]
 pub struct PartReport {
     pub threads: Vec<StatsSummary>,
+    /// Per thread (as `threads`), the lateness samples of its recent window in ns.
+    pub lateness_ns: Vec<Vec<u32>>,
     /// A module asked to stop the part (on_error = stop-part) or a thread died.
     pub failed: bool,
 }
@@ -234,9 +236,13 @@ pub fn run_part(
         let _ = a.join();
     }
     let mut threads = Vec::new();
+    let mut lateness_ns = Vec::new();
     for h in handles {
         match h.join() {
-            Ok(Some(stats)) => threads.push(stats.summary()),
+            Ok(Some(stats)) => {
+                threads.push(stats.summary());
+                lateness_ns.push(stats.lateness_samples().to_vec());
+            }
             Ok(None) => {}
             Err(_) => failed.store(true, Ordering::SeqCst),
         }
@@ -250,6 +256,7 @@ pub fn run_part(
     }
     Ok(PartReport {
         threads,
+        lateness_ns,
         failed: failed.load(Ordering::SeqCst),
     })
 }

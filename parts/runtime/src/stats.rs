@@ -110,6 +110,12 @@ impl ThreadStats {
         self.sum_exec_ns += other.sum_exec_ns;
     }
 
+    /// The lateness samples of the recent window, in ns, in no particular order (a benchmark
+    /// pools them over several runs).
+    pub fn lateness_samples(&self) -> &[u32] {
+        &self.lateness
+    }
+
     /// Lateness percentile over the recent window, in ns.
     pub fn lateness_percentile(&self, q: f64) -> u64 {
         percentile(&self.lateness, q)

@@ -4,7 +4,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, TryLockError};
 use std::time::Duration;
 
 use mca_config::{ErrorPolicy, Trigger};
@@ -185,12 +185,24 @@ impl ThreadRunner {
             .unwrap_or_default()
     }
 
-    /// Adds the cycles counted by an input-triggered thread since the last flush.
-    fn flush_untimed(&self, pending: &mut ThreadStats) {
+    /// Adds the cycles counted by an input-triggered thread since the last flush. Unless `wait`,
+    /// a lock held by the admin thread leaves the counts pending for the next flush: the admin
+    /// thread runs at normal priority and can be kept off its core by a spinning or SCHED_FIFO
+    /// thread, and a reaction thread that waited for it would inherit that wait.
+    fn flush_untimed(&self, pending: &mut ThreadStats, wait: bool) {
         if pending.cycles == 0 {
             return;
         }
-        if let Ok(mut s) = self.shared.stats.lock() {
+        let guard = if wait {
+            self.shared.stats.lock().ok()
+        } else {
+            match self.shared.stats.try_lock() {
+                Ok(g) => Some(g),
+                Err(TryLockError::WouldBlock) => return,
+                Err(TryLockError::Poisoned(_)) => None,
+            }
+        };
+        if let Some(mut s) = guard {
             s.merge_untimed(pending);
         }
         *pending = ThreadStats::default();
@@ -287,12 +299,12 @@ impl ThreadRunner {
             }
             if now - last_housekeeping > HOUSEKEEPING_NS {
                 last_housekeeping = now;
-                self.flush_untimed(&mut pending);
+                self.flush_untimed(&mut pending, false);
                 self.housekeeping(now, &mut last_refresh, &mut last_stats);
                 now = mono_ns();
             }
         }
-        self.flush_untimed(&mut pending);
+        self.flush_untimed(&mut pending, true);
     }
 
     fn housekeeping(&mut self, now: u64, last_refresh: &mut u64, last_stats: &mut u64) {
@@ -317,8 +329,12 @@ impl ThreadRunner {
 
     /// Copies edge values (and parameters, when they changed) for the admin tool.
     fn publish_snapshot(&mut self) {
+        // As for the statistics: skip a snapshot rather than wait for the admin thread.
+        let Ok(mut snap) = self.shared.snapshot.try_lock() else {
+            return;
+        };
         let params = std::mem::take(&mut self.params_changed);
-        if let Ok(mut snap) = self.shared.snapshot.lock() {
+        {
             snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
             for ((m, b), s) in self
                 .plan

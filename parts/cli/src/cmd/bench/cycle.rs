@@ -1,5 +1,5 @@
 //! `mca bench cycle`: lateness and achieved rate of a 1 kHz framework thread against a bare
-//! absolute-deadline loop (same sleep and spin) in the same run. Target: p50 and p99 lateness no
+//! absolute-deadline loop (same sleep and spin) in the same run, the two taking turns in blocks. Target: p50 and p99 lateness no
 //! more than 10 % or 5 us above the bare loop, whichever is larger; rate within 0.1 %.
 
 use std::process::ExitCode;
@@ -19,9 +19,13 @@ pub struct Args {
     /// Print one JSON object per case.
     #[arg(long)]
     json: bool,
-    /// Seconds per measurement.
+    /// Seconds per loop, in all blocks together.
     #[arg(long, default_value_t = 5.0)]
     seconds: f64,
+    /// Blocks: the bare loop and the framework thread take turns this many times, so a burst
+    /// of lateness from the machine (these guests have them) falls on both alike.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(1..))]
+    blocks: u16,
     /// SCHED_FIFO priority for both loops (0: normal scheduling). Without the privilege both
     /// run normally, with a warning.
     #[arg(long, default_value_t = 80)]
@@ -40,7 +44,7 @@ fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
         if priority > 0 {
             let _ = set_fifo_priority(priority);
         }
-        let n = (seconds * 1e9 / PERIOD_NS as f64) as usize;
+        let n = (seconds * 1e9 / PERIOD_NS as f64).round() as usize;
         let mut late = Vec::with_capacity(n);
         let mut deadline = mono_ns() + PERIOD_NS;
         let first = deadline;
@@ -66,7 +70,8 @@ fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
     .unwrap_or_default()
 }
 
-fn framework(seconds: f64, priority: i32) -> anyhow::Result<mca_runtime::StatsSummary> {
+/// One framework block: the thread's summary and its lateness samples (ns).
+fn framework(seconds: f64, priority: i32) -> anyhow::Result<(mca_runtime::StatsSummary, Vec<u32>)> {
     let prio = if priority > 0 {
         format!("priority = {priority}\n")
     } else {
@@ -94,10 +99,11 @@ part = "rt"
     };
     let report = run_part(&sys, "rt", &registry, &opts, |_| {});
     clean_prefix(&opts.prefix);
-    report?
-        .threads
-        .into_iter()
-        .next()
+    let report = report?;
+    let summary = report.threads.into_iter().next();
+    let late = report.lateness_ns.into_iter().next();
+    summary
+        .zip(late)
         .ok_or_else(|| anyhow::anyhow!("the benchmark thread reported nothing"))
 }
 
@@ -110,26 +116,48 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         eprintln!("warning: SCHED_FIFO not permitted; both loops run with normal scheduling");
     }
     let priority = if fifo { a.priority } else { 0 };
-    let (late, base_rate) = bare(a.seconds, priority);
-    let ours = framework(a.seconds, priority)?;
+    let block_s = a.seconds / f64::from(a.blocks);
+    let (mut late, mut ours_late) = (Vec::new(), Vec::new());
+    let (mut rate_error, mut base_rate_error) = (0.0f64, 0.0f64);
+    let (mut rate_sum, mut base_rate_sum) = (0.0, 0.0);
+    let (mut cycles, mut overruns, mut exec_us) = (0u64, 0u64, 0.0);
+    let (mut p50s, mut b50s) = (Vec::new(), Vec::new());
+    for _ in 0..a.blocks {
+        let (l, base_rate) = bare(block_s, priority);
+        let (ours, ol) = framework(block_s, priority)?;
+        // The worst block's rate error counts; the rates reported are block means.
+        base_rate_error = base_rate_error.max((base_rate - 1000.0).abs() / 1000.0);
+        rate_error = rate_error.max((ours.rate_hz - 1000.0).abs() / 1000.0);
+        base_rate_sum += base_rate;
+        rate_sum += ours.rate_hz;
+        cycles += ours.cycles;
+        overruns += ours.overruns;
+        exec_us += ours.mean_exec_us * ours.cycles as f64;
+        b50s.push(percentile(&l, 0.5) as f64 / 1e3);
+        p50s.push(ours.lateness_p50_us);
+        late.extend(l);
+        ours_late.extend(ol);
+    }
+    let n = f64::from(a.blocks);
+    let (rate_hz, base_rate) = (rate_sum / n, base_rate_sum / n);
     let b50 = percentile(&late, 0.5) as f64 / 1e3;
     let b99 = percentile(&late, 0.99) as f64 / 1e3;
-    let rate_error = (ours.rate_hz - 1000.0).abs() / 1000.0;
-    let base_rate_error = (base_rate - 1000.0).abs() / 1000.0;
+    let p50 = percentile(&ours_late, 0.5) as f64 / 1e3;
+    let p99 = percentile(&ours_late, 0.99) as f64 / 1e3;
     let allowed = |b: f64| (b * 1.10).max(b + 5.0);
-    let met = ours.lateness_p50_us <= allowed(b50)
-        && ours.lateness_p99_us <= allowed(b99)
-        && rate_error <= 0.001;
+    let met = p50 <= allowed(b50) && p99 <= allowed(b99) && rate_error <= 0.001;
     emit(
         a.json,
         &serde_json::json!({
             "case": "1kHz",
-            "p50_us": ours.lateness_p50_us, "baseline_p50_us": b50, "ratio_p50": ours.lateness_p50_us / b50.max(1e-3),
-            "p99_us": ours.lateness_p99_us, "baseline_p99_us": b99, "ratio_p99": ours.lateness_p99_us / b99.max(1e-3),
-            "rate_hz": ours.rate_hz, "baseline_rate_hz": base_rate,
+            "p50_us": p50, "baseline_p50_us": b50, "ratio_p50": p50 / b50.max(1e-3),
+            "p99_us": p99, "baseline_p99_us": b99, "ratio_p99": p99 / b99.max(1e-3),
+            "rate_hz": rate_hz, "baseline_rate_hz": base_rate,
             "rate_error": rate_error, "baseline_rate_error": base_rate_error,
-            "overruns": ours.overruns, "cycles": ours.cycles, "baseline_cycles": late.len(),
-            "mean_exec_us": ours.mean_exec_us,
+            "overruns": overruns, "cycles": cycles, "baseline_cycles": late.len(),
+            "samples": ours_late.len(), "baseline_samples": late.len(),
+            "mean_exec_us": exec_us / (cycles.max(1) as f64),
+            "blocks": a.blocks, "block_p50_us": p50s, "baseline_block_p50_us": b50s,
             "priority": priority,
             "target_met": met,
         }),
