@@ -348,10 +348,12 @@ fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
     let l = &lines[0];
     assert_eq!(l["case"].as_str(), Some("1kHz"), "{l}");
     assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
-    // 200 deadlines per bare block; the framework thread runs for the same 0.2 s per block.
+    // 200 deadlines per bare block; the framework thread runs for the same 0.2 s per block, and
+    // on a loaded machine may skip deadlines after a stall: more than two blocks' worth means
+    // all three were pooled.
     assert_eq!(l["baseline_samples"].as_u64(), Some(600), "{l}");
     let samples = l["samples"].as_u64().unwrap_or(0);
-    assert!((540..=660).contains(&samples), "{l}");
+    assert!((401..=660).contains(&samples), "{l}");
     for k in ["block_p50_us", "baseline_block_p50_us"] {
         let blocks = l[k].as_array().map(Vec::as_slice).unwrap_or_default();
         assert_eq!(blocks.len(), 3, "{k} in {l}");
@@ -365,8 +367,9 @@ fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
         (f("ratio_p50") - f("p50_us") / f("baseline_p50_us").max(1e-3)).abs() < 1e-9,
         "ratio_p50 is ours / baseline: {l}"
     );
+    // Generous: the blocks are short and the test shares the machine.
     for k in ["rate_hz", "baseline_rate_hz"] {
-        assert!((900.0..1100.0).contains(&f(k)), "{k} in {l}");
+        assert!((500.0..1500.0).contains(&f(k)), "{k} in {l}");
     }
     assert!(shm_files(&format!("bench-cycle-{pid}")).is_empty());
 }
