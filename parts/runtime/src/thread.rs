@@ -334,31 +334,29 @@ impl ThreadRunner {
             return;
         };
         let params = std::mem::take(&mut self.params_changed);
+        snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
+        for ((m, b), s) in self
+            .plan
+            .modules
+            .iter()
+            .zip(&self.bufs)
+            .zip(snap.iter_mut())
         {
-            snap.resize_with(self.plan.modules.len(), ModuleSnapshot::default);
-            for ((m, b), s) in self
-                .plan
-                .modules
-                .iter()
-                .zip(&self.bufs)
-                .zip(snap.iter_mut())
-            {
-                if s.name != m.name {
-                    s.name.clone_from(&m.name);
-                }
-                for k in 0..4 {
-                    let v = if k == CI || k == SI {
-                        b.input(k, &self.subs)
-                    } else {
-                        b.output(k)
-                    };
-                    s.values[k].clear();
-                    s.values[k].extend_from_slice(v);
-                    s.stale[k].clone_from(&b.stale[k]);
-                }
-                if params || s.params.specs().is_empty() {
-                    s.params.clone_from(&m.params);
-                }
+            if s.name != m.name {
+                s.name.clone_from(&m.name);
+            }
+            for k in 0..4 {
+                let v = if k == CI || k == SI {
+                    b.input(k, &self.subs)
+                } else {
+                    b.output(k)
+                };
+                s.values[k].clear();
+                s.values[k].extend_from_slice(v);
+                s.stale[k].clone_from(&b.stale[k]);
+            }
+            if params || s.params.specs().is_empty() {
+                s.params.clone_from(&m.params);
             }
         }
     }

@@ -1,6 +1,7 @@
 //! `mca bench cycle`: lateness and achieved rate of a 1 kHz framework thread against a bare
-//! absolute-deadline loop (same sleep and spin) in the same run, the two taking turns in blocks. Target: p50 and p99 lateness no
-//! more than 10 % or 5 us above the bare loop, whichever is larger; rate within 0.1 %.
+//! absolute-deadline loop (same sleep and spin) in the same run, the two taking turns in blocks.
+//! Target: p50 and p99 lateness no more than 10 % or 5 us above the bare loop, whichever is
+//! larger; rate within 0.1 %.
 
 use std::process::ExitCode;
 use std::sync::Arc;
