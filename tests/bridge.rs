@@ -304,6 +304,8 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
         .output()
         .expect("mca admin ls");
     let text = String::from_utf8_lossy(&text.stdout).to_string();
+    // With edges both ways each bridge sends calls and answers over the link it dialled.
+    let calls = check_admin_calls_both_ways(&pr, &po);
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
@@ -316,6 +318,7 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
             .any(|l| l.starts_with("plant") && l.contains("robot")),
         "{text}"
     );
+    assert!(calls.is_ok(), "admin calls: {calls:?}\n{out}\n---\n{rout}");
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
     // The supervisor on ops read the plant's trace blackboard written on robot: versions keep
@@ -340,8 +343,84 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+/// `mca admin ARGS --json --prefix P` until it succeeds (10 s at most): the JSON it printed, or
+/// its last error output.
+fn admin_json(prefix: &str, args: &[&str]) -> Result<serde_json::Value, String> {
+    let t0 = Instant::now();
+    loop {
+        let out = mca()
+            .args(["admin"])
+            .args(args)
+            .args(["--json", "--prefix", prefix])
+            .output()
+            .map_err(|e| e.to_string())?;
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        if out.status.success() {
+            return serde_json::from_slice(&out.stdout).map_err(|e| format!("{e}: {err}"));
+        }
+        if t0.elapsed() > Duration::from_secs(10) {
+            return Err(err);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// A parameter's value as `mca admin show MODULE.PARAM --json` gives it on one host.
+fn param_value(prefix: &str, path: &str) -> Option<f64> {
+    admin_json(prefix, &["show", path]).ok()?["value"].as_f64()
+}
+
+/// Admin calls from each host reach the other's parts through the bridges: `set` changes the
+/// remote module's parameter (as its own host then shows), `show` gives the remote values and
+/// `stats` the remote threads' timing. With one direction of edges only, calls go both ways
+/// over the one connection: one host's bridge writes them on the link it dialled, the other's on
+/// the link it accepted.
+fn check_admin_calls_both_ways(pr: &str, po: &str) -> Result<(), String> {
+    // ops -> robot: the controller's gain.
+    let set = admin_json(po, &["set", "pid.kp", "55"])?;
+    if set["value"].as_f64() != Some(55.0) {
+        return Err(format!("set from ops answered {set}"));
+    }
+    let kp = param_value(pr, "pid.kp");
+    if kp != Some(55.0) {
+        return Err(format!(
+            "robot shows pid.kp = {kp:?} after ops set it to 55"
+        ));
+    }
+    let slide = admin_json(po, &["show", "slide"])?;
+    let position = slide["edges"]["sensor_out"]
+        .as_array()
+        .and_then(|e| e.iter().find(|x| x["name"] == "position"))
+        .and_then(|x| x["value"].as_f64());
+    if position.is_none() {
+        return Err(format!("ops shows no slide position: {slide}"));
+    }
+    // robot -> ops: the supervisor's second setpoint.
+    admin_json(pr, &["set", "setpoints.high", "0.25"])?;
+    let high = param_value(po, "setpoints.high");
+    if high != Some(0.25) {
+        return Err(format!(
+            "ops shows setpoints.high = {high:?} after robot set it to 0.25"
+        ));
+    }
+    let stats = admin_json(pr, &["stats"])?;
+    let list = stats.as_array().cloned().unwrap_or_default();
+    let supervisor = list.iter().find(|p| p["part"] == "supervisor");
+    let cycles = supervisor
+        .and_then(|p| p["threads"][0]["cycles"].as_u64())
+        .unwrap_or(0);
+    if supervisor.is_none_or(|p| p["remote"] != true || p["host"] != "ops") || cycles == 0 {
+        return Err(format!("robot's stats of the supervisor: {supervisor:?}"));
+    }
+    // A module no host runs is still told apart from one whose host is elsewhere.
+    match admin_json(po, &["show", "nosuch"]) {
+        Err(e) if e.contains("no module 'nosuch'") => Ok(()),
+        other => Err(format!("show nosuch on ops: {other:?}")),
+    }
+}
+
 #[test]
-fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
+fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() {
     let tmp = tempdir("bridge-oneway");
     let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
     // Without the setpoint edge everything crosses robot -> ops: robot's bridge dials and does
@@ -366,6 +445,7 @@ fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
         &po,
         &[("supervisor", "ops", false), ("plant", "robot", true)],
     );
+    let calls = check_admin_calls_both_ways(&pr, &po);
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(
@@ -373,6 +453,7 @@ fn a_host_that_only_sends_lists_the_parts_of_the_host_it_sends_to() {
         "robot lists: {on_robot:?}\n{out}\n---\n{rout}"
     );
     assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
+    assert!(calls.is_ok(), "admin calls: {calls:?}\n{out}\n---\n{rout}");
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
     let _ = std::fs::remove_dir_all(&tmp);
@@ -689,7 +770,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         ops.text()
     );
     let mut oversized = b"MCAB".to_vec();
-    oversized.extend_from_slice(&2u16.to_le_bytes());
+    oversized.extend_from_slice(&mca_bridge::frame::PROTOCOL_VERSION.to_le_bytes());
     oversized.extend_from_slice(&u32::MAX.to_le_bytes());
     poke(ops_port, &oversized);
     assert!(
@@ -698,7 +779,7 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         ops.text()
     );
     let mut truncated = b"MCAB".to_vec();
-    truncated.extend_from_slice(&2u16.to_le_bytes());
+    truncated.extend_from_slice(&mca_bridge::frame::PROTOCOL_VERSION.to_le_bytes());
     truncated.extend_from_slice(&8u32.to_le_bytes());
     truncated.extend_from_slice(&[0xff; 8]);
     poke(ops_port, &truncated);
@@ -721,8 +802,10 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
         "{}",
         ops.text()
     );
+    let mut ours = b"MCAB".to_vec();
+    ours.extend_from_slice(&mca_bridge::frame::PROTOCOL_VERSION.to_le_bytes());
     assert!(
-        answer.starts_with(b"MCAB\x02\x00"),
+        answer.starts_with(&ours),
         "no refusal in our version: {answer:?}"
     );
     assert!(

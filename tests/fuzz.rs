@@ -839,6 +839,15 @@ fn bridge_seeds() -> Vec<Vec<u8>> {
         Message::Parts {
             json: "[{\"name\":\"robot\"}]".into(),
         },
+        Message::AdminCall {
+            id: 5,
+            part: "plant".into(),
+            request: "{\"op\":\"stats\"}".into(),
+        },
+        Message::AdminReply {
+            id: 5,
+            reply: "{\"ok\":true,\"data\":[]}".into(),
+        },
     ];
     msgs.iter()
         .map(|m| {

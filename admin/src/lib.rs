@@ -3,7 +3,9 @@
 //! `pid.sensor_in.position` to the part that holds the module ([`Path`]).
 //!
 //! Parts answer through the introspection service of `mca_runtime::admin`; a part whose process
-//! lives but does not answer is reported as such, never hidden.
+//! lives but does not answer is reported as such, never hidden. A part on another host is
+//! reached through this host's bridge (`AdminRequest::Remote`), so every call works the same
+//! wherever the module runs ([`Place`]).
 
 mod path;
 
@@ -52,13 +54,27 @@ pub struct LivePart {
     pub remote: bool,
 }
 
+/// Where a module's part runs: on this host, or (`host` set) on another one, reached through
+/// this host's bridge.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Place {
+    pub part: String,
+    pub host: Option<String>,
+}
+
+/// The part name the bridge answers under (`mca_bridge::admin::PART`).
+const BRIDGE: &str = "bridge";
+/// What a call through the bridge may take beyond a local one: the two bridges wait for each
+/// other and for the part (see `mca_bridge::relay`).
+const REMOTE_EXTRA: Duration = Duration::from_millis(1000);
+
 /// A handle on the running system of one prefix.
 pub struct Admin {
     transport: Transport,
     client: AdminClient,
     timeout: Duration,
-    /// Module -> part, learned from the graph once (a module never moves while a system runs).
-    placed: std::cell::RefCell<std::collections::HashMap<String, String>>,
+    /// Module -> place, learned from the graph once (a module never moves while a system runs).
+    placed: std::cell::RefCell<std::collections::HashMap<String, Place>>,
 }
 
 impl Admin {
@@ -73,13 +89,39 @@ impl Admin {
         })
     }
 
-    /// Sends one request to one part.
+    /// Sends one request to one part of this host.
     pub fn call(&self, part: &str, req: &AdminRequest) -> Result<Value, AdminError> {
+        self.call_within(part, req, self.timeout)
+    }
+
+    /// Sends one request to a part wherever it runs: a remote one through this host's bridge,
+    /// whose answer is the remote part's own.
+    pub fn call_at(&self, place: &Place, req: &AdminRequest) -> Result<Value, AdminError> {
+        match &place.host {
+            None => self.call(&place.part, req),
+            Some(host) => self.call_within(
+                BRIDGE,
+                &AdminRequest::Remote {
+                    host: host.clone(),
+                    part: place.part.clone(),
+                    request: Box::new(req.clone()),
+                },
+                self.timeout + REMOTE_EXTRA,
+            ),
+        }
+    }
+
+    fn call_within(
+        &self,
+        part: &str,
+        req: &AdminRequest,
+        timeout: Duration,
+    ) -> Result<Value, AdminError> {
         let bytes = serde_json::to_vec(req).map_err(|e| AdminError::BadAnswer {
             part: part.into(),
             detail: e.to_string(),
         })?;
-        let answer = self.client.call(part, &bytes, self.timeout)?;
+        let answer = self.client.call(part, &bytes, timeout)?;
         let resp: AdminResponse =
             serde_json::from_slice(&answer).map_err(|e| AdminError::BadAnswer {
                 part: part.into(),
@@ -125,24 +167,31 @@ impl Admin {
     /// last heard from its peers; those have `remote` set and their host named.
     pub fn all_parts(&self) -> Vec<LivePart> {
         let mut parts = self.parts();
-        let mut remote = Vec::new();
-        for p in parts
+        let bridged = parts
             .iter()
-            .filter(|p| p.name == "bridge" && p.state == "running")
-        {
-            let Ok(info) = self.call(&p.name, &AdminRequest::Info) else {
-                continue;
-            };
-            for r in info["remote"].as_array().into_iter().flatten() {
-                // A listing a peer got wrong is skipped rather than failing the whole list.
-                if let Ok(mut lp) = serde_json::from_value::<LivePart>(r.clone()) {
-                    lp.remote = true;
-                    remote.push(lp);
-                }
-            }
+            .any(|p| p.name == BRIDGE && p.state == "running");
+        if bridged {
+            parts.extend(self.remote_parts());
         }
-        parts.extend(remote);
         parts
+    }
+
+    /// The parts of other hosts as this host's bridge lists them (none without a bridge).
+    fn remote_parts(&self) -> Vec<LivePart> {
+        let Ok(info) = self.call(BRIDGE, &AdminRequest::Info) else {
+            return Vec::new();
+        };
+        info["remote"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            // A listing a peer got wrong is skipped rather than failing the whole list.
+            .filter_map(|r| serde_json::from_value::<LivePart>(r.clone()).ok())
+            .map(|mut lp| {
+                lp.remote = true;
+                lp
+            })
+            .collect()
     }
 
     /// The configured graph, from the first part that answers, with each part marked live or not.
@@ -221,8 +270,8 @@ impl Admin {
         }
     }
 
-    /// The part running a module, suggesting near names when none does.
-    pub fn part_of(&self, module: &str) -> Result<String, AdminError> {
+    /// Where the part running a module runs, suggesting near names when no module has the name.
+    pub fn place_of(&self, module: &str) -> Result<Place, AdminError> {
         if let Some(p) = self.placed.borrow().get(module) {
             return Ok(p.clone());
         }
@@ -232,15 +281,37 @@ impl Admin {
             let part = m["part"].as_str().unwrap_or_default().to_string();
             // Whether that part answers shows in the call that follows; here only whether it
             // runs at all, so a missing part gets a clear message instead of a timeout.
-            if !alive.contains(&part) {
-                return Err(AdminError::NotFound(format!(
-                    "module '{module}' belongs to part '{part}', which is not running"
-                )));
-            }
+            let place = if alive.contains(&part) {
+                Place { part, host: None }
+            } else {
+                let remote = if alive.iter().any(|p| p == BRIDGE) {
+                    self.remote_parts().into_iter().find(|p| p.name == part)
+                } else {
+                    None
+                };
+                match remote {
+                    Some(p) if p.state == "running" => Place {
+                        part,
+                        host: p.host.clone(),
+                    },
+                    Some(p) => {
+                        return Err(AdminError::NotFound(format!(
+                            "module '{module}' belongs to part '{part}' on host '{}', which is {}",
+                            p.host.as_deref().unwrap_or("?"),
+                            p.state
+                        )));
+                    }
+                    None => {
+                        return Err(AdminError::NotFound(format!(
+                            "module '{module}' belongs to part '{part}', which is not running"
+                        )));
+                    }
+                }
+            };
             self.placed
                 .borrow_mut()
-                .insert(module.to_string(), part.clone());
-            return Ok(part);
+                .insert(module.to_string(), place.clone());
+            return Ok(place);
         }
         let names: Vec<String> = modules
             .iter()
@@ -259,9 +330,9 @@ impl Admin {
 
     /// Values of the edges a path names (a module, an edge, or one element).
     pub fn values(&self, path: &Path) -> Result<Value, AdminError> {
-        let part = self.part_of(&path.module)?;
-        let data = self.call(
-            &part,
+        let place = self.place_of(&path.module)?;
+        let data = self.call_at(
+            &place,
             &AdminRequest::Values {
                 module: path.module.clone(),
                 edge: path.edge.clone(),
@@ -274,7 +345,7 @@ impl Admin {
                 let elems = data["edges"][&edge].as_array().cloned().unwrap_or_default();
                 match elems.iter().find(|e| e["name"] == el.as_str()) {
                     Some(e) => Ok(
-                        serde_json::json!({ "module": path.module, "part": part, "edge": edge, "element": e }),
+                        serde_json::json!({ "module": path.module, "part": place.part, "edge": edge, "element": e }),
                     ),
                     None => {
                         let names: Vec<String> = elems
@@ -299,9 +370,9 @@ impl Admin {
 
     /// A module's parameters.
     pub fn params(&self, module: &str) -> Result<Value, AdminError> {
-        let part = self.part_of(module)?;
-        self.call(
-            &part,
+        let place = self.place_of(module)?;
+        self.call_at(
+            &place,
             &AdminRequest::Params {
                 module: module.to_string(),
             },
@@ -310,9 +381,9 @@ impl Admin {
 
     /// Sets a parameter (`module.param`), returning the value the module now has.
     pub fn set(&self, module: &str, name: &str, value: &str) -> Result<Value, AdminError> {
-        let part = self.part_of(module)?;
-        self.call(
-            &part,
+        let place = self.place_of(module)?;
+        self.call_at(
+            &place,
             &AdminRequest::SetParam {
                 module: module.into(),
                 name: name.into(),
@@ -321,15 +392,20 @@ impl Admin {
         )
     }
 
-    /// Timing of every thread of every running part.
+    /// Timing of every thread of every running part, this host's first, then those of other
+    /// hosts (`remote`, asked through the bridge).
     pub fn stats(&self) -> Vec<(LivePart, Result<Value, AdminError>)> {
-        self.parts()
+        self.all_parts()
             .into_iter()
             .map(|p| {
                 let s = if p.state == "running" {
-                    self.call(&p.name, &AdminRequest::Stats)
+                    let place = Place {
+                        part: p.name.clone(),
+                        host: p.remote.then(|| p.host.clone()).flatten(),
+                    };
+                    self.call_at(&place, &AdminRequest::Stats)
                 } else {
-                    Err(AdminError::NotFound("not answering".into()))
+                    Err(AdminError::NotFound(p.state.clone()))
                 };
                 (p, s)
             })
@@ -338,9 +414,9 @@ impl Admin {
 
     /// A text request to a module (the dialog manager's utterances).
     pub fn request(&self, module: &str, text: &str) -> Result<String, AdminError> {
-        let part = self.part_of(module)?;
-        let v = self.call(
-            &part,
+        let place = self.place_of(module)?;
+        let v = self.call_at(
+            &place,
             &AdminRequest::Request {
                 module: module.into(),
                 text: text.into(),

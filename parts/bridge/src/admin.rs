@@ -7,7 +7,8 @@
 //! serves an admin service under the part name `bridge` like any part; its `info` answer carries
 //! the listings received from the peers under `remote`, which the admin client adds to its list,
 //! each part marked with its host. A peer whose link is down keeps its last listing, marked
-//! `unreachable`.
+//! `unreachable`. Its `remote` requests go to a part on another host through the
+//! [`Relay`](crate::relay::Relay).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -129,6 +130,7 @@ pub struct Served {
     pub host: String,
     pub started_ns: u64,
     pub listings: Arc<Listings>,
+    pub relay: Arc<crate::relay::Relay>,
 }
 
 impl Served {
@@ -150,10 +152,29 @@ impl Served {
                 "remote": self.remote_parts(),
             })),
             Ok(AdminRequest::Stats) => ok(json!([])),
+            // The other host's part answers; its answer, refusal included, is passed on as is.
+            Ok(AdminRequest::Remote {
+                host,
+                part,
+                request,
+            }) => match self.relay.call(&host, &part, &request) {
+                Ok(reply) => serde_json::from_str(&reply).unwrap_or_else(|e| AdminResponse {
+                    ok: false,
+                    error: Some(format!(
+                        "bad answer from part '{part}' on host '{host}': {e}"
+                    )),
+                    data: Value::Null,
+                }),
+                Err(why) => AdminResponse {
+                    ok: false,
+                    error: Some(why),
+                    data: Value::Null,
+                },
+            },
             Ok(other) => AdminResponse {
                 ok: false,
                 error: Some(format!(
-                    "the bridge answers info and stats only, not {other:?}"
+                    "the bridge answers info, stats and remote only, not {other:?}"
                 )),
                 data: Value::Null,
             },
@@ -231,6 +252,7 @@ mod tests {
             host: "robot".into(),
             started_ns: mono_ns(),
             listings,
+            relay: crate::relay::Relay::new("robot", &[]).0,
         };
         let r = s.answer(br#"{"op":"info"}"#);
         assert!(r.ok);
@@ -239,5 +261,11 @@ mod tests {
         let r = s.answer(br#"{"op":"graph"}"#);
         assert!(!r.ok);
         assert!(!s.answer(b"garbage").ok);
+        // No link to that host: refused with the reason, at once.
+        let r = s.answer(
+            br#"{"op":"remote","host":"ops","part":"supervisor","request":{"op":"stats"}}"#,
+        );
+        assert!(!r.ok);
+        assert!(r.error.unwrap().contains("no bridge link to host 'ops'"));
     }
 }

@@ -27,6 +27,7 @@ use crate::admin::Listings;
 use crate::frame::{Message, f64_bytes};
 use crate::link::{Conn, FrameReader, ReadError, send, send_board, send_sample};
 use crate::plan::Direction;
+use crate::relay::Relay;
 use crate::tls::TlsContext;
 use crate::{LinkStats, PEER_TIMEOUT};
 
@@ -150,14 +151,19 @@ pub struct Outgoing {
     buf: Vec<u8>,
     stats: Arc<LinkStats>,
     listings: Arc<Listings>,
-    /// The peer host, and the frames it sends back: its part listing when it does not dial us.
+    relay: Arc<Relay>,
+    /// The peer host, and the frames it sends back: its part listing when it does not dial us,
+    /// admin calls and answers.
     peer: String,
     back: FrameReader,
     last_read_back: u64,
 }
 
-/// How often the connection is read for what the peer sent back (listings change rarely).
+/// How often the connection is read for what the peer sent back (listings change rarely, an
+/// admin call from the peer may wait that long).
 const READ_BACK_NS: u64 = 100_000_000;
+/// How often while an admin call of ours waits for its answer.
+const READ_BACK_AWAITING_NS: u64 = 1_000_000;
 
 impl Outgoing {
     /// Subscribes to the direction's edges and opens readers of its blackboards, under
@@ -169,6 +175,7 @@ impl Outgoing {
         system: &str,
         stats: Arc<LinkStats>,
         listings: Arc<Listings>,
+        relay: Arc<Relay>,
     ) -> Result<Outgoing, String> {
         let subs = dir
             .edges
@@ -192,6 +199,7 @@ impl Outgoing {
             buf: Vec::with_capacity(1024),
             stats,
             listings,
+            relay,
             peer: dir.to.clone(),
             back: FrameReader::new(),
             last_read_back: 0,
@@ -283,15 +291,27 @@ impl Outgoing {
             send(conn, &Message::Heartbeat, &mut self.buf).map_err(lost)?;
             self.last_write = now;
         }
-        if now - self.last_read_back > READ_BACK_NS {
+        let every = if self.relay.awaiting(&self.peer) {
+            READ_BACK_AWAITING_NS
+        } else {
+            READ_BACK_NS
+        };
+        if now - self.last_read_back > every {
             self.last_read_back = now;
             self.read_back(conn)?;
         }
         Ok(any)
     }
 
-    /// Takes what the peer sent back on this connection: only its part listing (and heartbeats)
-    /// may come this way; anything else closes the connection. The socket blocks for writes (a
+    /// Sends an admin call or answer of the [`Relay`]; an error means the connection is lost.
+    pub fn send_admin(&mut self, conn: &mut dyn Conn, frame: &Message<'_>) -> Result<(), String> {
+        send(conn, frame, &mut self.buf).map_err(|e| e.to_string())?;
+        self.last_write = mono_ns();
+        Ok(())
+    }
+
+    /// Takes what the peer sent back on this connection: only its part listing, admin calls and
+    /// answers (and heartbeats) may come this way; anything else closes the connection. The socket blocks for writes (a
     /// blocked write is how a slow link drops samples), so it is non-blocking only meanwhile.
     fn read_back(&mut self, conn: &mut dyn Conn) -> Result<(), String> {
         let io = |e: std::io::Error| e.to_string();
@@ -300,6 +320,7 @@ impl Outgoing {
             match self.back.next(conn) {
                 Ok(Message::Parts { json }) => self.listings.set_remote(&self.peer, &json),
                 Ok(Message::Heartbeat) => {}
+                Ok(m) if self.relay.received(&self.peer, &m) => {}
                 Ok(m) => break Err(format!("unexpected {} frame from the peer", m.kind())),
                 Err(ReadError::Timeout) => break Ok(()),
                 Err(e) => break Err(e.to_string()),

@@ -29,8 +29,8 @@ compile_error!("mca-bridge sends f64 payloads as native bytes and needs a little
 /// First bytes of every frame.
 pub const MAGIC: [u8; 4] = *b"MCAB";
 /// Bumped on every incompatible change of [`Message`]. 2: payloads as byte strings, blackboard
-/// versions and part listings.
-pub const PROTOCOL_VERSION: u16 = 2;
+/// versions and part listings. 3: admin calls between hosts.
+pub const PROTOCOL_VERSION: u16 = 3;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 10;
 /// Largest payload accepted: 16 MiB, two million f64 elements; far above any edge of the system.
@@ -45,8 +45,9 @@ const SAMPLE_VARIANT: u32 = 3;
 const BOARD_VARIANT: u32 = 5;
 
 /// What bridges say to each other. The dialling bridge sends `Hello`, the listener answers
-/// `Welcome` or `Refuse`, then only `Sample`, `Board`, `Parts` and `Heartbeat` flow, from
-/// dialler to listener. The variant order is part of the protocol.
+/// `Welcome` or `Refuse`, then `Sample`, `Board` and `Heartbeat` flow from dialler to listener;
+/// `Parts`, `AdminCall` and `AdminReply` go either way. The variant order is part of the
+/// protocol.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Message<'a> {
     /// First frame of a link: who dials, for which system, and a digest of what it will send.
@@ -82,6 +83,15 @@ pub enum Message<'a> {
     /// The sending host's parts as `mca admin ls --json` would list them there (a JSON array),
     /// so the admin tool on the receiving host can list them too.
     Parts { json: String },
+    /// An admin request (an `AdminRequest` as JSON) from an admin client on the sending host for
+    /// `part` on the receiving host; `id` pairs it with its [`Message::AdminReply`].
+    AdminCall {
+        id: u64,
+        part: String,
+        request: String,
+    },
+    /// The receiving host's answer (an `AdminResponse` as JSON) to its `AdminCall` `id`.
+    AdminReply { id: u64, reply: String },
 }
 
 impl Message<'_> {
@@ -95,6 +105,8 @@ impl Message<'_> {
             Message::Heartbeat => "heartbeat",
             Message::Board { .. } => "board",
             Message::Parts { .. } => "parts",
+            Message::AdminCall { .. } => "admin call",
+            Message::AdminReply { .. } => "admin reply",
         }
     }
 }
@@ -555,6 +567,9 @@ mod tests {
                 }
             ),
             ".{0,60}".prop_map(|json| Message::Parts { json }),
+            (any::<u64>(), ".{0,20}", ".{0,60}")
+                .prop_map(|(id, part, request)| { Message::AdminCall { id, part, request } }),
+            (any::<u64>(), ".{0,60}").prop_map(|(id, reply)| Message::AdminReply { id, reply }),
         ]
     }
 

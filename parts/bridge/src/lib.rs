@@ -19,7 +19,8 @@
 //!   restamped on this host's clock, writes blackboard versions into this host's copy of each
 //!   blackboard, and republishes the last edge values flagged stale the moment a link drops.
 //! - [`admin`] lists this host's parts for the peers and serves the peers' listings to
-//!   `mca admin ls` under the part name `bridge`.
+//!   `mca admin ls` under the part name `bridge`; [`relay`] carries other admin calls
+//!   (`show`, `set`, `stats`) to the parts of another host and runs the peers' calls here.
 //! - [`frame`] is the wire format (magic, version, length, bincode 2 with fixed-width integers),
 //!   [`link`] reads frames off a stream, [`tls`] does mutual TLS with rustls and makes
 //!   certificates.
@@ -36,6 +37,7 @@ pub mod link;
 pub mod listen;
 pub mod peer;
 pub mod plan;
+pub mod relay;
 pub mod tls;
 
 use std::net::TcpListener;
@@ -124,6 +126,7 @@ pub fn run(
         .collect();
     peers.sort();
     peers.dedup();
+    let (relay, relay_jobs) = relay::Relay::new(&me, &peers);
     let mut slots = Vec::new();
     let mut received = Vec::new();
     let mut sent = Vec::new();
@@ -180,6 +183,7 @@ pub fn run(
             transport: transport.clone(),
             stop: stop.clone(),
             listings: listings.clone(),
+            relay: relay.clone(),
             outgoing,
             incoming,
         };
@@ -214,10 +218,15 @@ pub fn run(
         )?);
     }
     if !peers.is_empty() {
-        let (prefix, listings, stop) = (prefix.to_string(), listings.clone(), stop.clone());
+        let (p, listings, s) = (prefix.to_string(), listings.clone(), stop.clone());
         threads.push(spawn(
             "admin-list".into(),
-            Box::new(move || admin::list_loop(prefix, listings, stop)),
+            Box::new(move || admin::list_loop(p, listings, s)),
+        )?);
+        let (p, relay, s) = (prefix.to_string(), relay.clone(), stop.clone());
+        threads.push(spawn(
+            "admin-relay".into(),
+            Box::new(move || relay::serve_loop(p, relay, relay_jobs, s)),
         )?);
     }
     let served = admin::Served {
@@ -225,6 +234,7 @@ pub fn run(
         host: me.clone(),
         started_ns: mca_runtime::clock::mono_ns(),
         listings,
+        relay,
     };
     let (t, stop2) = (transport.clone(), stop.clone());
     threads.push(spawn(

@@ -30,6 +30,7 @@ use crate::admin::Listings;
 use crate::frame::{FrameError, Message, SampleHead, copy_f64};
 use crate::link::{Conn, FrameReader, Next, ReadError, send};
 use crate::plan::Direction;
+use crate::relay::Relay;
 use crate::tls::{TlsContext, check_peer_identity};
 use crate::{LinkStats, PEER_TIMEOUT};
 
@@ -244,6 +245,7 @@ pub struct Incoming {
     last_rx: u64,
     stats: Arc<LinkStats>,
     listings: Arc<Listings>,
+    relay: Arc<Relay>,
     /// Send this host's part listing back to the peer, which has no link of ours to learn it
     /// from (this host does not dial it).
     pub answer_listing: bool,
@@ -267,6 +269,7 @@ impl Incoming {
         system: &str,
         stats: Arc<LinkStats>,
         listings: Arc<Listings>,
+        relay: Arc<Relay>,
     ) -> Result<Incoming, String> {
         let pubs = dir
             .edges
@@ -286,6 +289,7 @@ impl Incoming {
             last_rx: 0,
             stats,
             listings,
+            relay,
             answer_listing: false,
             sent_listing: 0,
             buf: Vec::new(),
@@ -340,6 +344,7 @@ impl Incoming {
                         &mut self.known,
                         &mut self.boards,
                         &self.listings,
+                        &self.relay,
                         &self.stats,
                     )?;
                 }
@@ -427,11 +432,11 @@ impl Incoming {
         Ok(true)
     }
 
-    /// Writes one frame back to the peer. The socket is non-blocking for reads, but a frame cut
-    /// off by a full send buffer would corrupt the stream, so the write blocks (bounded by the
-    /// peer timeout).
-    fn send_back(&mut self, link: &mut Accepted, msg: &Message<'_>) -> Result<(), String> {
-        let io = |e: std::io::Error| format!("cannot send our part listing: {e}");
+    /// Writes one frame back to the peer (our part listing, an admin call or answer). The
+    /// socket is non-blocking for reads, but a frame cut off by a full send buffer would
+    /// corrupt the stream, so the write blocks (bounded by the peer timeout).
+    pub fn send_back(&mut self, link: &mut Accepted, msg: &Message<'_>) -> Result<(), String> {
+        let io = |e: std::io::Error| format!("cannot send back a {} frame: {e}", msg.kind());
         let sock = link.conn.socket();
         sock.set_write_timeout(Some(PEER_TIMEOUT)).map_err(io)?;
         sock.set_nonblocking(false).map_err(io)?;
@@ -511,6 +516,7 @@ fn handle(
     known: &mut [bool],
     boards: &mut [Writer],
     listings: &Listings,
+    relay: &Relay,
     stats: &LinkStats,
 ) -> Result<(), String> {
     match msg {
@@ -574,6 +580,7 @@ fn handle(
             Ok(())
         }
         Message::Heartbeat => Ok(()),
+        m if relay.received(&dir.from, &m) => Ok(()),
         m => Err(format!("unexpected {} frame", m.kind())),
     }
 }

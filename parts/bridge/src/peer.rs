@@ -24,6 +24,7 @@ use crate::dial::{Dialler, Outgoing};
 use crate::link::Conn;
 use crate::listen::{Accepted, Incoming};
 use crate::plan::Direction;
+use crate::relay::Relay;
 use crate::{LinkStats, REFRESH_NS};
 
 /// How long the thread keeps polling hot after the last frame in either direction.
@@ -65,6 +66,8 @@ pub struct PeerLink {
     pub transport: Transport,
     pub stop: Arc<AtomicBool>,
     pub listings: Arc<Listings>,
+    /// Admin calls to and from the peer's host.
+    pub relay: Arc<Relay>,
     /// What we send the peer, if anything.
     pub outgoing: Option<(Direction, Arc<LinkStats>, Dialled)>,
     /// What the peer sends us, if anything, and the links the listener accepted from it.
@@ -87,6 +90,7 @@ impl PeerLink {
                     &self.system,
                     stats.clone(),
                     self.listings.clone(),
+                    self.relay.clone(),
                 )?),
                 None => None,
             };
@@ -98,6 +102,7 @@ impl PeerLink {
                     &self.system,
                     stats.clone(),
                     self.listings.clone(),
+                    self.relay.clone(),
                 )?),
                 None => None,
             };
@@ -159,19 +164,36 @@ impl PeerLink {
                 }
             }
             let mut traffic = false;
+            let mut lost = None;
             if let (Some(o), Some(c)) = (out.as_mut(), conn.as_mut()) {
                 match o.step(&mut **c) {
                     Ok(t) => traffic |= t,
-                    Err(why) => {
-                        conn = None;
-                        // Its listing came over this link alone: list its parts unreachable.
-                        if self.incoming.is_none() {
-                            self.listings.peer_down(&self.peer);
-                        }
-                        if let Some((_, _, d)) = &self.outgoing {
-                            let _ = d.lost.send(why);
-                        }
-                    }
+                    Err(why) => lost = Some(why),
+                }
+            }
+            // Admin calls and answers go over the connection we dialled, else the peer's.
+            while lost.is_none()
+                && let Some(frame) = self.relay.next_frame(&self.peer)
+            {
+                let sent = match (out.as_mut(), conn.as_mut(), inc.as_mut(), link.as_mut()) {
+                    (Some(o), Some(c), _, _) => o
+                        .send_admin(&mut **c, &frame)
+                        .inspect_err(|e| lost = Some(e.clone())),
+                    (_, _, Some(i), Some(l)) => i.send_back(l, &frame),
+                    _ => Err(format!("no connection with {} is up", self.peer)),
+                };
+                if let Err(why) = sent {
+                    self.relay.undeliverable(&self.peer, &frame, &why);
+                }
+            }
+            if let Some(why) = lost {
+                conn = None;
+                // Its listing came over this link alone: list its parts unreachable.
+                if self.incoming.is_none() {
+                    self.listings.peer_down(&self.peer);
+                }
+                if let Some((_, _, d)) = &self.outgoing {
+                    let _ = d.lost.send(why);
                 }
             }
             if let (Some(i), Some(l)) = (inc.as_mut(), link.as_mut()) {

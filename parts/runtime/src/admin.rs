@@ -50,6 +50,14 @@ pub enum AdminRequest {
     Stats,
     /// A text request to a module (`Module::request`).
     Request { module: String, text: String },
+    /// `request` for `part` on another host, sent to this host's bridge (part `bridge`), which
+    /// carries it over its link to that host's bridge and returns the part's answer as it is.
+    /// Parts refuse it; bridges refuse one nested in another.
+    Remote {
+        host: String,
+        part: String,
+        request: Box<AdminRequest>,
+    },
 }
 
 /// The answer: `ok` with `data`, or an `error` message.
@@ -135,6 +143,10 @@ impl PartView {
             } => self.set_param(module, name, value),
             AdminRequest::Stats => AdminResponse::ok(json!(self.stats())),
             AdminRequest::Request { module, text } => self.request(module, text),
+            AdminRequest::Remote { host, .. } => AdminResponse::err(format!(
+                "part '{}' does not forward requests to host '{host}': ask the bridge",
+                self.part
+            )),
         }
     }
 

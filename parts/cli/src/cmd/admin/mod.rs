@@ -225,8 +225,13 @@ fn show(admin: &Admin, path: &str, json: bool) -> anyhow::Result<ExitCode> {
         println!("{}.{}", p.module, values["edge"].as_str().unwrap_or("?"));
         print_element(&values["element"]);
     } else {
+        // Known by now (the values came from it); a remote part is named with its host.
+        let host = match admin.place_of(&p.module) {
+            Ok(mca_admin::Place { host: Some(h), .. }) => format!(" on host {h}"),
+            _ => String::new(),
+        };
         println!(
-            "module {} (part {})",
+            "module {} (part {}{host})",
             p.module,
             values["part"].as_str().unwrap_or("?")
         );
@@ -390,18 +395,20 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
     if json {
         let list: Vec<Value> = all
             .iter()
-            .map(|(p, s)| match s {
-                Ok(v) => serde_json::json!({ "part": p.name, "state": p.state, "threads": v }),
-                Err(e) => {
-                    serde_json::json!({ "part": p.name, "state": p.state, "error": e.to_string() })
+            .map(|(p, s)| {
+                let mut o = serde_json::json!({ "part": p.name, "state": p.state, "host": p.host, "remote": p.remote });
+                match s {
+                    Ok(v) => o["threads"] = v.clone(),
+                    Err(e) => o["error"] = e.to_string().into(),
                 }
+                o
             })
             .collect();
         println!("{}", serde_json::to_string_pretty(&list)?);
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "{:<12} {:<8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "{:<18} {:<8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
         "PART",
         "THREAD",
         "CYCLE",
@@ -415,6 +422,11 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
         "OVERRUNS"
     );
     for (p, s) in &all {
+        // Another host's part is named with its host, as `mca admin ls` marks it.
+        let name = match (&p.host, p.remote) {
+            (Some(h), true) => format!("{}@{h}", p.name),
+            _ => p.name.clone(),
+        };
         match s {
             Ok(v) => {
                 for t in v.as_array().into_iter().flatten() {
@@ -425,8 +437,8 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
                         "input".into()
                     };
                     println!(
-                        "{:<12} {:<8} {:>9} {:>10} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
-                        p.name,
+                        "{:<18} {:<8} {:>9} {:>10} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
+                        name,
                         t["thread"].as_str().unwrap_or("?"),
                         cycle,
                         t["cycles"],
@@ -440,7 +452,7 @@ fn stats(admin: &Admin, json: bool) -> anyhow::Result<ExitCode> {
                     );
                 }
             }
-            Err(_) => println!("{:<12} {}", p.name, p.state),
+            Err(_) => println!("{:<18} {}", name, p.state),
         }
     }
     Ok(ExitCode::SUCCESS)
