@@ -306,6 +306,7 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     let text = String::from_utf8_lossy(&text.stdout).to_string();
     // With edges both ways each bridge sends calls and answers over the link it dialled.
     let calls = check_admin_calls_both_ways(&pr, &po);
+    let frozen = check_a_frozen_remote_part_holds_up_nothing(&pr, &po);
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
@@ -319,6 +320,10 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
         "{text}"
     );
     assert!(calls.is_ok(), "admin calls: {calls:?}\n{out}\n---\n{rout}");
+    assert!(
+        frozen.is_ok(),
+        "frozen part: {frozen:?}\n{out}\n---\n{rout}"
+    );
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
     // The supervisor on ops read the plant's trace blackboard written on robot: versions keep
@@ -417,6 +422,61 @@ fn check_admin_calls_both_ways(pr: &str, po: &str) -> Result<(), String> {
         Err(e) if e.contains("no module 'nosuch'") => Ok(()),
         other => Err(format!("show nosuch on ops: {other:?}")),
     }
+}
+
+/// Two calls from robot to a part on ops that is stopped (SIGSTOP): ops's bridge gives up on
+/// the first after its part timeout, robot's on the second after its call timeout (ops serves
+/// its peers' calls one after the other), and meanwhile robot's bridge answers `ls` at once.
+fn check_a_frozen_remote_part_holds_up_nothing(pr: &str, po: &str) -> Result<(), String> {
+    let pid = admin_ls(po)
+        .iter()
+        .find(|p| p["name"] == "supervisor")
+        .and_then(|p| p["pid"].as_i64())
+        .ok_or("no supervisor pid on ops")?;
+    let show = || {
+        mca()
+            .args(["admin", "show", "setpoints", "--json", "--prefix", pr])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|e| e.to_string())
+    };
+    kill(pid as i32, libc::SIGSTOP);
+    let shows = [show(), show()];
+    std::thread::sleep(Duration::from_millis(500));
+    let listed = admin_ls(pr);
+    let outs: Vec<_> = shows
+        .into_iter()
+        .map(|c| c.and_then(|c| c.wait_with_output().map_err(|e| e.to_string())))
+        .collect();
+    kill(pid as i32, libc::SIGCONT);
+    let bridge = listed.iter().find(|p| p["name"] == "bridge");
+    if bridge.is_none_or(|b| b["state"] != "running") {
+        return Err(format!(
+            "robot's bridge while two calls wait for ops: {bridge:?}"
+        ));
+    }
+    if !listed
+        .iter()
+        .any(|p| p["name"] == "supervisor" && p["host"] == "ops")
+    {
+        return Err(format!("robot lists no supervisor of ops: {listed:?}"));
+    }
+    let mut errors = Vec::new();
+    for out in outs {
+        let out = out?;
+        if out.status.success() {
+            return Err("show answered by a stopped part".into());
+        }
+        errors.push(String::from_utf8_lossy(&out.stderr).to_string());
+    }
+    let said = |needle: &str| errors.iter().any(|e| e.contains(needle));
+    if !(said("part 'supervisor' on host 'ops'")
+        && said("no answer from part 'supervisor' on host 'ops' within"))
+    {
+        return Err(format!("the two refusals: {errors:?}"));
+    }
+    Ok(())
 }
 
 #[test]

@@ -8,7 +8,8 @@
 //! the listings received from the peers under `remote`, which the admin client adds to its list,
 //! each part marked with its host. A peer whose link is down keeps its last listing, marked
 //! `unreachable`. Its `remote` requests go to a part on another host through the
-//! [`Relay`](crate::relay::Relay).
+//! [`Relay`](crate::relay::Relay); their answers are put off, not waited for, so `ls` and
+//! other calls are answered while one waits for a slow host.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,14 +18,19 @@ use std::time::Duration;
 
 use mca_runtime::Transport;
 use mca_runtime::admin::{AdminRequest, AdminResponse};
-use mca_runtime::admin_transport::AdminServer;
+use mca_runtime::admin_transport::{AdminServer, Reply};
 use mca_runtime::clock::mono_ns;
 use serde_json::{Value, json};
+
+use crate::relay::Call;
 
 /// The part name the bridge serves its admin service under (the launcher's name for it).
 pub const PART: &str = "bridge";
 /// How often the host's own parts are listed.
 const LIST_EVERY: Duration = Duration::from_secs(1);
+/// How often a call waiting for another host is looked at (its answer comes from a link thread,
+/// which does not ring the admin thread's bell).
+const REMOTE_POLL: Duration = Duration::from_millis(1);
 
 /// Listings shared by the bridge's threads.
 #[derive(Default)]
@@ -133,12 +139,44 @@ pub struct Served {
     pub relay: Arc<crate::relay::Relay>,
 }
 
+/// The bridge's answer to one request: at once, or once another host has answered.
+enum Answer {
+    Now(AdminResponse),
+    Remote(Call),
+}
+
+/// The other host's part answers; its answer, refusal included, is passed on as is.
+fn remote_response(call: &Call, answer: Result<String, String>) -> AdminResponse {
+    match answer {
+        Ok(reply) => serde_json::from_str(&reply).unwrap_or_else(|e| AdminResponse {
+            ok: false,
+            error: Some(format!(
+                "bad answer from part '{}' on host '{}': {e}",
+                call.part, call.host
+            )),
+            data: Value::Null,
+        }),
+        Err(why) => AdminResponse {
+            ok: false,
+            error: Some(why),
+            data: Value::Null,
+        },
+    }
+}
+
+fn to_bytes(r: &AdminResponse) -> Vec<u8> {
+    serde_json::to_vec(r).unwrap_or_default()
+}
+
 impl Served {
-    fn answer(&self, bytes: &[u8]) -> AdminResponse {
-        let ok = |data| AdminResponse {
-            ok: true,
-            error: None,
-            data,
+    fn answer(&self, bytes: &[u8]) -> Answer {
+        let now = Answer::Now;
+        let ok = |data| {
+            now(AdminResponse {
+                ok: true,
+                error: None,
+                data,
+            })
         };
         match serde_json::from_slice::<AdminRequest>(bytes) {
             Ok(AdminRequest::Info) => ok(json!({
@@ -152,37 +190,46 @@ impl Served {
                 "remote": self.remote_parts(),
             })),
             Ok(AdminRequest::Stats) => ok(json!([])),
-            // The other host's part answers; its answer, refusal included, is passed on as is.
             Ok(AdminRequest::Remote {
                 host,
                 part,
                 request,
-            }) => match self.relay.call(&host, &part, &request) {
-                Ok(reply) => serde_json::from_str(&reply).unwrap_or_else(|e| AdminResponse {
-                    ok: false,
-                    error: Some(format!(
-                        "bad answer from part '{part}' on host '{host}': {e}"
-                    )),
-                    data: Value::Null,
-                }),
-                Err(why) => AdminResponse {
+            }) => match self.relay.start(&host, &part, &request) {
+                Ok(call) => Answer::Remote(call),
+                Err(why) => now(AdminResponse {
                     ok: false,
                     error: Some(why),
                     data: Value::Null,
-                },
+                }),
             },
-            Ok(other) => AdminResponse {
+            Ok(other) => now(AdminResponse {
                 ok: false,
                 error: Some(format!(
                     "the bridge answers info, stats and remote only, not {other:?}"
                 )),
                 data: Value::Null,
-            },
-            Err(e) => AdminResponse {
+            }),
+            Err(e) => now(AdminResponse {
                 ok: false,
                 error: Some(format!("bad request: {e}")),
                 data: Value::Null,
-            },
+            }),
+        }
+    }
+
+    /// The answer as the admin server sends it: a remote call is looked at on every round of
+    /// the serving loop until its answer is there or its time is up.
+    fn reply(&self, bytes: &[u8]) -> Reply {
+        match self.answer(bytes) {
+            Answer::Now(r) => Reply::Now(to_bytes(&r)),
+            Answer::Remote(call) => {
+                let relay = self.relay.clone();
+                Reply::Later(Box::new(move || {
+                    relay
+                        .poll(&call)
+                        .map(|a| to_bytes(&remote_response(&call, a)))
+                }))
+            }
         }
     }
 
@@ -201,18 +248,32 @@ pub fn serve_loop(served: Served, transport: Transport, stop: Arc<AtomicBool>) {
         }
     };
     while !stop.load(Ordering::Relaxed) {
-        let r = server.serve(|bytes| serde_json::to_vec(&served.answer(bytes)).unwrap_or_default());
-        if let Err(e) = r {
+        if let Err(e) = server.serve_deferred(|bytes| served.reply(bytes)) {
             tracing::debug!("admin: {e}");
         }
-        // Woken by each request; the timeout only bounds how late the stop flag is seen.
-        server.wait(Duration::from_millis(20));
+        // Woken by each request; the timeout bounds how late the stop flag is seen, and how
+        // late an answer from another host is passed on.
+        server.wait(if server.deferred() > 0 {
+            REMOTE_POLL
+        } else {
+            Duration::from_millis(20)
+        });
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frame::Message;
+
+    impl Answer {
+        fn now(self) -> AdminResponse {
+            match self {
+                Answer::Now(r) => r,
+                Answer::Remote(c) => panic!("a call to {} went out", c.host),
+            }
+        }
+    }
 
     #[test]
     fn remote_parts_are_marked_with_host_and_reachability() {
@@ -254,18 +315,55 @@ mod tests {
             listings,
             relay: crate::relay::Relay::new("robot", &[]).0,
         };
-        let r = s.answer(br#"{"op":"info"}"#);
+        let r = s.answer(br#"{"op":"info"}"#).now();
         assert!(r.ok);
         assert_eq!(r.data["host"], "robot");
         assert_eq!(r.data["remote"][0]["name"], "supervisor");
-        let r = s.answer(br#"{"op":"graph"}"#);
+        let r = s.answer(br#"{"op":"graph"}"#).now();
         assert!(!r.ok);
-        assert!(!s.answer(b"garbage").ok);
+        assert!(!s.answer(b"garbage").now().ok);
         // No link to that host: refused with the reason, at once.
-        let r = s.answer(
-            br#"{"op":"remote","host":"ops","part":"supervisor","request":{"op":"stats"}}"#,
-        );
+        let r = s
+            .answer(br#"{"op":"remote","host":"ops","part":"supervisor","request":{"op":"stats"}}"#)
+            .now();
         assert!(!r.ok);
         assert!(r.error.unwrap().contains("no bridge link to host 'ops'"));
+    }
+
+    #[test]
+    fn a_remote_call_is_answered_later_and_holds_nothing_up() {
+        let (relay, _jobs) = crate::relay::Relay::new("robot", &["ops".into()]);
+        let s = Served {
+            system: "demo".into(),
+            host: "robot".into(),
+            started_ns: mono_ns(),
+            listings: Arc::new(Listings::default()),
+            relay: relay.clone(),
+        };
+        let Reply::Later(mut later) = s
+            .reply(br#"{"op":"remote","host":"ops","part":"supervisor","request":{"op":"stats"}}"#)
+        else {
+            panic!("a remote call is answered later");
+        };
+        assert_eq!(later(), None, "no answer from ops yet");
+        let Reply::Now(info) = s.reply(br#"{"op":"info"}"#) else {
+            panic!("info is answered at once");
+        };
+        assert!(serde_json::from_slice::<AdminResponse>(&info).unwrap().ok);
+        let Some(Message::AdminCall { id, part, .. }) = relay.next_frame("ops") else {
+            panic!("the call goes out to ops");
+        };
+        assert_eq!(part, "supervisor");
+        assert!(relay.received(
+            "ops",
+            &Message::AdminReply {
+                id,
+                reply: r#"{"ok":true,"error":null,"data":[3]}"#.into()
+            }
+        ));
+        let r: AdminResponse = serde_json::from_slice(&later().expect("answered")).unwrap();
+        assert!(r.ok);
+        assert_eq!(r.data, json!([3]));
+        assert!(!relay.awaiting("ops"));
     }
 }

@@ -16,9 +16,9 @@
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use mca_runtime::Transport;
 use mca_runtime::admin::{AdminRequest, AdminResponse};
@@ -44,6 +44,16 @@ pub struct Job {
 }
 
 type Answer = Result<String, String>;
+
+/// One of our calls on its way to another host.
+pub struct Call {
+    pub host: String,
+    pub part: String,
+    id: u64,
+    rx: Receiver<Answer>,
+    timeout: Duration,
+    deadline: Instant,
+}
 
 #[derive(Default)]
 struct Queue {
@@ -97,6 +107,27 @@ impl Relay {
         request: &AdminRequest,
         timeout: Duration,
     ) -> Answer {
+        let call = self.start_within(host, part, request, timeout)?;
+        match call.rx.recv_timeout(timeout) {
+            Ok(answer) => answer,
+            Err(_) => self.timed_out(&call),
+        }
+    }
+
+    /// Sends `request` to `part` on `host`; [`Relay::poll`] gives the answer once it is there.
+    /// The bridge's admin thread works this way, so that it answers `ls` and other calls while
+    /// one waits for a slow host.
+    pub fn start(&self, host: &str, part: &str, request: &AdminRequest) -> Result<Call, String> {
+        self.start_within(host, part, request, CALL_TIMEOUT)
+    }
+
+    fn start_within(
+        &self,
+        host: &str,
+        part: &str,
+        request: &AdminRequest,
+        timeout: Duration,
+    ) -> Result<Call, String> {
         let Some(peer) = self.peers.get(host) else {
             let known: Vec<&str> = self.peers.keys().map(String::as_str).collect();
             return Err(format!(
@@ -116,35 +147,53 @@ impl Relay {
         let request = serde_json::to_string(request).map_err(|e| e.to_string())?;
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let (tx, rx) = mpsc::sync_channel(1);
-        {
-            let mut q = peer
-                .queue
-                .lock()
-                .map_err(|_| "relay poisoned".to_string())?;
-            if q.outbox.len() >= MAX_QUEUED {
-                return Err(format!(
-                    "{MAX_QUEUED} frames already wait for the link to host '{host}'"
-                ));
-            }
-            q.outbox.push_back(Message::AdminCall {
-                id,
-                part: part.to_string(),
-                request,
-            });
-            q.waiting.insert(id, tx);
-            peer.awaiting.fetch_add(1, Ordering::Relaxed);
+        let mut q = peer
+            .queue
+            .lock()
+            .map_err(|_| "relay poisoned".to_string())?;
+        if q.outbox.len() >= MAX_QUEUED {
+            return Err(format!(
+                "{MAX_QUEUED} frames already wait for the link to host '{host}'"
+            ));
         }
-        match rx.recv_timeout(timeout) {
-            Ok(answer) => answer,
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
-                // Whoever takes the entry out counts it off; an answer racing the timeout is lost.
-                self.take_waiting(peer, id);
-                Err(format!(
-                    "no answer from part '{part}' on host '{host}' within {} ms",
-                    timeout.as_millis()
-                ))
-            }
+        q.outbox.push_back(Message::AdminCall {
+            id,
+            part: part.to_string(),
+            request,
+        });
+        q.waiting.insert(id, tx);
+        peer.awaiting.fetch_add(1, Ordering::Relaxed);
+        Ok(Call {
+            host: host.to_string(),
+            part: part.to_string(),
+            id,
+            rx,
+            timeout,
+            deadline: Instant::now() + timeout,
+        })
+    }
+
+    /// The answer to `call` once it has come, or why there is none once its time is up;
+    /// `None` while it may still come.
+    pub fn poll(&self, call: &Call) -> Option<Answer> {
+        match call.rx.try_recv() {
+            Ok(answer) => Some(answer),
+            Err(TryRecvError::Empty) if Instant::now() < call.deadline => None,
+            Err(_) => Some(self.timed_out(call)),
         }
+    }
+
+    fn timed_out(&self, call: &Call) -> Answer {
+        // Whoever takes the entry out counts it off; an answer racing the timeout is lost.
+        if let Some(peer) = self.peers.get(&call.host) {
+            self.take_waiting(peer, call.id);
+        }
+        Err(format!(
+            "no answer from part '{}' on host '{}' within {} ms",
+            call.part,
+            call.host,
+            call.timeout.as_millis()
+        ))
     }
 
     fn take_waiting(&self, peer: &Peer, id: u64) -> Option<SyncSender<Answer>> {

@@ -75,12 +75,26 @@ fn open_wake(
 /// How often the admin thread looks for requests when it has no wake-up event to wait on.
 const POLL_WITHOUT_WAKE: Duration = Duration::from_millis(2);
 
+type ActiveReq = iceoryx2::active_request::ActiveRequest<ipc::Service, Bytes, (), Bytes, ()>;
+
+/// Looked at on every [`AdminServer::serve_deferred`] until it has the answer.
+pub type Deferred = Box<dyn FnMut() -> Option<Vec<u8>>>;
+
+/// What a request handler gives back: the answer, or a way to get it later (the bridge's
+/// calls to another host), so one slow request does not hold up the others.
+pub enum Reply {
+    Now(Vec<u8>),
+    Later(Deferred),
+}
+
 /// Answers admin requests of one part.
 pub struct AdminServer {
     _node: Node<ipc::Service>,
     server: Server<ipc::Service, Bytes, (), Bytes, ()>,
     name: String,
     wake: Option<Listener<ipc::Service>>,
+    /// Requests whose answers are not there yet.
+    deferred: std::cell::RefCell<Vec<(ActiveReq, Deferred)>>,
 }
 
 impl AdminServer {
@@ -110,6 +124,7 @@ impl AdminServer {
             server,
             name,
             wake,
+            deferred: Default::default(),
         })
     }
 
@@ -126,22 +141,62 @@ impl AdminServer {
 
     /// Handles every waiting request with `handle`; returns how many were answered.
     pub fn serve(&self, mut handle: impl FnMut(&[u8]) -> Vec<u8>) -> Result<usize, TransportError> {
+        self.serve_deferred(|req| Reply::Now(handle(req)))
+    }
+
+    /// As [`AdminServer::serve`], but `handle` may put an answer off: deferred answers that
+    /// have arrived are sent first, then every waiting request is handled. Returns how many
+    /// were answered.
+    pub fn serve_deferred(
+        &self,
+        mut handle: impl FnMut(&[u8]) -> Reply,
+    ) -> Result<usize, TransportError> {
         let mut n = 0;
+        let mut first_err = None;
+        let waiting = std::mem::take(&mut *self.deferred.borrow_mut());
+        for (req, mut later) in waiting {
+            match later() {
+                Some(answer) => {
+                    n += 1;
+                    if let Err(e) = self.respond(req, &answer) {
+                        first_err.get_or_insert(e);
+                    }
+                }
+                None => self.deferred.borrow_mut().push((req, later)),
+            }
+        }
+        if let Some(e) = first_err {
+            return Err(e);
+        }
         loop {
             let req = match self.server.receive() {
                 Ok(Some(r)) => r,
                 Ok(None) => return Ok(n),
                 Err(e) => return Err(err("receive", &self.name, e)),
             };
-            let answer = handle(req.payload());
-            let resp = req
-                .loan_slice_uninit(answer.len())
-                .map_err(|e| err("loan", &self.name, e))?;
-            resp.write_from_slice(&answer)
-                .send()
-                .map_err(|e| err("send", &self.name, e))?;
-            n += 1;
+            match handle(req.payload()) {
+                Reply::Now(answer) => {
+                    self.respond(req, &answer)?;
+                    n += 1;
+                }
+                Reply::Later(later) => self.deferred.borrow_mut().push((req, later)),
+            }
         }
+    }
+
+    /// How many requests wait for a deferred answer.
+    pub fn deferred(&self) -> usize {
+        self.deferred.borrow().len()
+    }
+
+    fn respond(&self, req: ActiveReq, answer: &[u8]) -> Result<(), TransportError> {
+        let resp = req
+            .loan_slice_uninit(answer.len())
+            .map_err(|e| err("loan", &self.name, e))?;
+        resp.write_from_slice(answer)
+            .send()
+            .map_err(|e| err("send", &self.name, e))?;
+        Ok(())
     }
 }
 
@@ -379,5 +434,68 @@ mod tests {
         drop(client);
         t.remove_idle_leftovers();
         assert!(answered >= 2);
+    }
+
+    #[test]
+    fn a_deferred_answer_does_not_hold_up_other_requests() {
+        let prefix = format!("mca-ut-defer-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let stop = Arc::new(AtomicBool::new(false));
+        let release = Arc::new(AtomicBool::new(false));
+        let put_off = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let server = {
+            let (t, stop, release, put_off) =
+                (t.clone(), stop.clone(), release.clone(), put_off.clone());
+            std::thread::spawn(move || {
+                let server = AdminServer::new(&t, "p").expect("server");
+                while !stop.load(Ordering::Relaxed) {
+                    server
+                        .serve_deferred(|req| {
+                            if req != b"slow" {
+                                return Reply::Now(req.iter().rev().copied().collect());
+                            }
+                            put_off.fetch_add(1, Ordering::SeqCst);
+                            let release = release.clone();
+                            Reply::Later(Box::new(move || {
+                                release
+                                    .load(Ordering::SeqCst)
+                                    .then(|| b"slow, done".to_vec())
+                            }))
+                        })
+                        .expect("serve");
+                    server.wait(Duration::from_millis(5));
+                }
+                server.deferred()
+            })
+        };
+        let slow = {
+            let t = t.clone();
+            std::thread::spawn(move || {
+                let client = AdminClient::new(&t).expect("client");
+                client.call("p", b"slow", Duration::from_secs(20))
+            })
+        };
+        while put_off.load(Ordering::SeqCst) == 0 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let client = AdminClient::new(&t).expect("client");
+        let answer = client
+            .call("p", b"abc", Duration::from_secs(10))
+            .expect("answered while the slow one waits");
+        assert_eq!(answer, b"cba");
+        assert!(!slow.is_finished(), "the slow request is still unanswered");
+        release.store(true, Ordering::SeqCst);
+        assert_eq!(
+            slow.join().expect("slow client").expect("answered"),
+            b"slow, done"
+        );
+        stop.store(true, Ordering::Relaxed);
+        assert_eq!(
+            server.join().expect("server thread"),
+            0,
+            "nothing left waiting"
+        );
+        drop(client);
+        t.remove_idle_leftovers();
     }
 }
