@@ -414,3 +414,52 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
         assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));
     }
 }
+
+/// A part run by hand as the only one of its prefix, and an admin tool still watching when the
+/// launcher has stopped every part: whoever leaves last removes the prefix's iceoryx2 files.
+#[test]
+fn the_last_process_of_a_prefix_leaves_no_shared_memory() {
+    let config = root().join("config/demo.toml").display().to_string();
+    let p = prefix("bylast");
+    let out = mca()
+        .args(["part", &config, "plant", "--prefix", &p, "--duration", "1"])
+        .output()
+        .expect("mca part");
+    assert!(out.status.success(), "{out:?}");
+    assert!(
+        shm_files(&p).is_empty(),
+        "after mca part: {:?}",
+        shm_files(&p)
+    );
+
+    let p = prefix("watchlast");
+    let run = Launch::start(&config, &p, &["--duration", "4"]);
+    assert!(
+        run.wait_for("t=  1s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
+    // Watches 10 s at 5 Hz: longer than the system runs.
+    let watch = mca()
+        .args([
+            "admin", "watch", "slide", "--hz", "5", "--count", "50", "--prefix", &p,
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("mca admin watch");
+    let (code, out) = run.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{out}");
+    let watched = watch.wait_with_output().expect("watch output");
+    let seen = String::from_utf8_lossy(&watched.stdout).to_string();
+    assert!(
+        seen.contains("position"),
+        "the watch saw nothing: {watched:?}"
+    );
+    assert!(
+        shm_files(&p).is_empty(),
+        "after the watch: {:?}",
+        shm_files(&p)
+    );
+}

@@ -75,6 +75,18 @@ pub struct Admin {
     timeout: Duration,
     /// Module -> place, learned from the graph once (a module never moves while a system runs).
     placed: std::cell::RefCell<std::collections::HashMap<String, Place>>,
+    /// Last, so it drops after the client's node.
+    _tidy: Tidy,
+}
+
+/// Removes the prefix's iceoryx2 management file when this admin client was the last one
+/// using it (an admin tool left open after its system stopped), so nothing stays in /dev/shm.
+struct Tidy(Transport);
+
+impl Drop for Tidy {
+    fn drop(&mut self) {
+        self.0.remove_idle_leftovers();
+    }
 }
 
 impl Admin {
@@ -82,6 +94,7 @@ impl Admin {
         let transport = Transport::new(prefix)?;
         let client = AdminClient::new(&transport)?;
         Ok(Admin {
+            _tidy: Tidy(transport.clone()),
             transport,
             client,
             timeout: Duration::from_millis(1500),

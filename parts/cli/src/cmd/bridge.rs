@@ -109,7 +109,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             pid = std::process::id(),
             "bridge of host '{host}' running, listening on {listen}, {tls}, prefix '{prefix}'"
         );
-    })?;
+    });
+    // Run by hand, the bridge may be the last of its prefix (see `mca part`).
+    if let Ok(t) = mca_runtime::Transport::new(&prefix) {
+        t.remove_idle_leftovers();
+    }
+    let report = report?;
     for (peer, connects, samples, bytes) in &report.sent {
         tracing::info!("to {peer}: {connects} connect(s), {samples} sample(s), {bytes} bytes");
     }

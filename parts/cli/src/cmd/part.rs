@@ -49,7 +49,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             h.name,
             h.threads.len()
         );
-    })?;
+    });
+    // A part run by hand may be the last of its prefix: then nothing of it stays in /dev/shm
+    // (under the launcher, whichever leaves last does this).
+    if let Ok(t) = mca_runtime::Transport::new(&opts.prefix) {
+        t.remove_idle_leftovers();
+    }
+    let report = report?;
     for t in &report.threads {
         tracing::info!(
             "thread {}: {} cycles at {:.1} Hz, {} overruns, exec mean {:.1} us max {:.1} us, lateness p50 {:.1} us p99 {:.1} us, {} module errors",
