@@ -408,6 +408,19 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
             (r50 - p50 / b50).abs() < 1e-9,
             "ratio_p50 is ours / baseline: {l}"
         );
+        // The paired ratio is the median of the block pairs' ratios, recomputed here.
+        let blocks = |k: &str| -> Vec<f64> {
+            l[k].as_array()
+                .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+                .unwrap_or_default()
+        };
+        let mut pairs: Vec<f64> = blocks("block_p50_ns")
+            .iter()
+            .zip(blocks("baseline_block_p50_ns"))
+            .map(|(o, r)| o / r)
+            .collect();
+        pairs.sort_by(f64::total_cmp);
+        assert_eq!(l["paired_ratio_p50"].as_f64(), pairs.get(1).copied(), "{l}");
     }
     for width in [1, 512] {
         let prefix = format!("bench-edge{width}-{pid}");

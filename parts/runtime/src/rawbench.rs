@@ -62,6 +62,10 @@ fn ports(
     Ok((node, publisher, subscriber))
 }
 
+/// Polls between two looks at the clock in the raw loops (`SPIN_BATCH` of the runtime's
+/// input-triggered threads): the baseline must not pay for clock reads the framework avoids.
+const POLLS_PER_CLOCK_READ: u32 = 16;
+
 /// Answers every ping with a copy of its payload until `stop` is set.
 pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), TransportError> {
     let p = t.prefix().to_string();
@@ -73,7 +77,9 @@ pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), Tr
         width,
     )?;
     let mut last_refresh = Instant::now();
+    let mut polls = 0u32;
     while !stop.load(Ordering::Relaxed) {
+        polls = polls.wrapping_add(1);
         match subscriber.receive() {
             Ok(Some(s)) => {
                 let out = publisher
@@ -86,7 +92,9 @@ pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), Tr
             Ok(None) => std::hint::spin_loop(),
             Err(e) => return Err(err("receive", e)),
         }
-        if last_refresh.elapsed() > Duration::from_millis(100) {
+        if polls.is_multiple_of(POLLS_PER_CLOCK_READ)
+            && last_refresh.elapsed() > Duration::from_millis(100)
+        {
             last_refresh = Instant::now();
             let _ = publisher.update_connections();
             let _ = subscriber.update_connections();
@@ -130,6 +138,7 @@ pub fn raw_ping(
         // module has written the output: both time the path from a written edge to the answer.
         let t0 = Instant::now();
         s.send().map_err(|e| err("send", e))?;
+        let mut polls = 0u32;
         // Wait for this sequence number; resend after a while (the echo may not be connected yet).
         loop {
             match subscriber.receive() {
@@ -141,7 +150,12 @@ pub fn raw_ping(
                     break;
                 }
                 Ok(_) => {
-                    if t0.elapsed() > Duration::from_millis(50) {
+                    polls += 1;
+                    // The clock only every few polls, as the framework's input-triggered loop
+                    // reads it: a read costs ~25 ns here, which would delay noticing the answer.
+                    if polls.is_multiple_of(POLLS_PER_CLOCK_READ)
+                        && t0.elapsed() > Duration::from_millis(50)
+                    {
                         let _ = publisher.update_connections();
                         let _ = subscriber.update_connections();
                         break;

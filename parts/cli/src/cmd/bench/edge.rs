@@ -20,7 +20,7 @@ pub struct Args {
     rounds: usize,
     /// Blocks per case: baseline and framework take turns this many times, each block with
     /// fresh peer processes, so a change in machine load between blocks hits both alike.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..))]
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u16).range(1..))]
     blocks: u16,
     /// Round trips discarded at the start of every block.
     #[arg(long, default_value_t = 500)]
@@ -117,6 +117,17 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let half = |v: &[u64], q| percentile(v, q) as f64 / 2.0;
         let (p50, p99) = (half(&ours, 0.5), half(&ours, 0.99));
         let (b50, b99) = (half(&raw, 0.5), half(&raw, 0.99));
+        // Beside the pooled figures (which the targets are about): the median over block pairs
+        // of framework block median / baseline block median. A pair ran within a fraction of a
+        // second, mostly at one level of the guest, so this shows the framework's own share
+        // when the pooled p50 falls between the levels of a near even mix.
+        let mut pair_ratios: Vec<f64> = our_blocks
+            .iter()
+            .zip(&raw_blocks)
+            .map(|(o, r)| o / r)
+            .collect();
+        pair_ratios.sort_by(f64::total_cmp);
+        let paired = pair_ratios.get(pair_ratios.len() / 2).copied();
         let met = p50 / b50 <= 1.10 && p99 / b99 <= 1.20;
         all_met &= met;
         emit(
@@ -128,6 +139,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p99_ns": p99, "baseline_p99_ns": b99, "ratio_p99": p99 / b99,
                 "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
                 "block_p50_ns": our_blocks, "baseline_block_p50_ns": raw_blocks,
+                "paired_ratio_p50": paired,
                 "target_ratio_p50": 1.10, "target_ratio_p99": 1.20, "target_met": met,
             }),
         );
