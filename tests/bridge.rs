@@ -280,8 +280,8 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     let tmp = tempdir("bridge-bb");
     let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
     let (pr, po) = (prefix("brbb-robot"), prefix("brbb-ops"));
-    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "20"]);
-    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "19"]);
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "24"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "23"]);
     // Each host's admin tool lists its own parts and, through its bridge, the other host's.
     let on_ops = wait_listed(
         &po,
@@ -307,6 +307,7 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     // With edges both ways each bridge sends calls and answers over the link it dialled.
     let calls = check_admin_calls_both_ways(&pr, &po);
     let frozen = check_a_frozen_remote_part_holds_up_nothing(&pr, &po);
+    let frozen_here = check_a_frozen_part_holds_up_only_calls_to_itself(&pr, &po);
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
@@ -323,6 +324,10 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     assert!(
         frozen.is_ok(),
         "frozen part: {frozen:?}\n{out}\n---\n{rout}"
+    );
+    assert!(
+        frozen_here.is_ok(),
+        "frozen part on robot: {frozen_here:?}\n{out}\n---\n{rout}"
     );
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
@@ -426,7 +431,8 @@ fn check_admin_calls_both_ways(pr: &str, po: &str) -> Result<(), String> {
 
 /// Two calls from robot to a part on ops that is stopped (SIGSTOP): ops's bridge gives up on
 /// the first after its part timeout, robot's on the second after its call timeout (ops serves
-/// its peers' calls one after the other), and meanwhile robot's bridge answers `ls` at once.
+/// its peers' calls to one part one after the other), and meanwhile robot's bridge answers `ls`
+/// at once.
 fn check_a_frozen_remote_part_holds_up_nothing(pr: &str, po: &str) -> Result<(), String> {
     let pid = admin_ls(po)
         .iter()
@@ -475,6 +481,59 @@ fn check_a_frozen_remote_part_holds_up_nothing(pr: &str, po: &str) -> Result<(),
         && said("no answer from part 'supervisor' on host 'ops' within"))
     {
         return Err(format!("the two refusals: {errors:?}"));
+    }
+    Ok(())
+}
+
+/// A call from ops to a stopped part on robot (the controller) does not hold up a call from ops
+/// to another part on robot (the plant): robot's bridge asks each part from its own worker, so
+/// the plant's answer comes back while the controller's call still waits out robot's part
+/// timeout (1.5 s).
+fn check_a_frozen_part_holds_up_only_calls_to_itself(pr: &str, po: &str) -> Result<(), String> {
+    let pid = admin_ls(pr)
+        .iter()
+        .find(|p| p["name"] == "controller")
+        .and_then(|p| p["pid"].as_i64())
+        .ok_or("no controller pid on robot")?;
+    // Both modules' parts are known on ops before the controller stops.
+    admin_json(po, &["show", "pid"])?;
+    admin_json(po, &["show", "slide"])?;
+    kill(pid as i32, libc::SIGSTOP);
+    let stuck = mca()
+        .args(["admin", "show", "pid", "--json", "--prefix", po])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| e.to_string());
+    std::thread::sleep(Duration::from_millis(150));
+    let slide = mca()
+        .args(["admin", "show", "slide", "--json", "--prefix", po])
+        .output()
+        .map_err(|e| e.to_string());
+    let mut stuck = match stuck {
+        Ok(c) => c,
+        Err(e) => {
+            kill(pid as i32, libc::SIGCONT);
+            return Err(e);
+        }
+    };
+    let still_waiting = matches!(stuck.try_wait(), Ok(None));
+    let stuck = stuck.wait_with_output().map_err(|e| e.to_string());
+    kill(pid as i32, libc::SIGCONT);
+    let slide = slide?;
+    if !slide.status.success() {
+        return Err(format!(
+            "show slide while the controller is stopped: {}",
+            String::from_utf8_lossy(&slide.stderr)
+        ));
+    }
+    if !still_waiting {
+        return Err("the plant answered only after the stopped controller's call ended".into());
+    }
+    let stuck = stuck?;
+    let said = String::from_utf8_lossy(&stuck.stderr).to_string();
+    if stuck.status.success() || !said.contains("part 'controller' on host 'robot'") {
+        return Err(format!("the stopped controller's refusal: {said}"));
     }
     Ok(())
 }

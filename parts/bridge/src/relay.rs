@@ -6,9 +6,10 @@
 //! queues an `AdminCall` frame for that peer's link thread and waits for the `AdminReply` with
 //! the same id. The link thread sends queued frames over whichever connection to the peer is up
 //! (the one it dialled or the one the peer dialled) and passes the `AdminCall` and `AdminReply`
-//! frames that arrive back to the relay. A call from a peer is run by the relay's own thread
-//! ([`serve_loop`]) against the part on this host, so a slow part never holds up a link; its
-//! answer goes back as an `AdminReply`, verbatim.
+//! frames that arrive back to the relay. A call from a peer is run by the relay's own threads
+//! ([`serve_loop`], one worker per part asked) against the part on this host, so a slow part
+//! never holds up a link, nor the calls to the host's other parts; its answer goes back as an
+//! `AdminReply`, verbatim.
 //!
 //! The peer is a bridge of the same system that authenticated when it connected (mutual TLS
 //! off loopback), so its calls are served as a local admin client's would be. A `Remote`
@@ -280,31 +281,86 @@ impl Relay {
     }
 }
 
-/// Runs the peers' calls against this host's parts (under `prefix`) until `stop` is set.
+/// Workers of [`serve_loop`], one per part asked; calls to parts beyond this many share one
+/// more worker. The part names come from the peer, so their number must be bounded.
+const MAX_PART_WORKERS: usize = 16;
+
+/// Runs the peers' calls against this host's parts (under `prefix`) until `stop` is set. Each
+/// part asked gets its own worker thread with its own admin client: a stopped or slow part holds
+/// up the calls to itself (each waits up to [`PART_TIMEOUT`]), not those to the host's other
+/// parts.
 pub fn serve_loop(prefix: String, relay: Arc<Relay>, jobs: Receiver<Job>, stop: Arc<AtomicBool>) {
-    let client = Transport::new(&prefix)
-        .map_err(|e| e.to_string())
-        .and_then(|t| AdminClient::new(&t).map_err(|e| e.to_string()));
-    let client = match client {
-        Ok(c) => c,
-        Err(e) => {
-            tracing::warn!("admin calls from other hosts cannot be served: {e}");
-            return;
-        }
+    let mut workers: Vec<(String, Sender<Job>, std::thread::JoinHandle<()>)> = Vec::new();
+    let mut overflow: Option<(Sender<Job>, std::thread::JoinHandle<()>)> = None;
+    // Threads are named by number: a part name from the peer may hold anything.
+    let spawn = |n: usize| -> Option<(Sender<Job>, std::thread::JoinHandle<()>)> {
+        let (tx, rx) = mpsc::channel();
+        let (prefix, relay) = (prefix.clone(), relay.clone());
+        std::thread::Builder::new()
+            .name(format!("relay-{n}"))
+            .spawn(move || serve_part(&prefix, &relay, &rx))
+            .map_err(|e| tracing::warn!("no worker for admin calls from other hosts: {e}"))
+            .ok()
+            .map(|h| (tx, h))
     };
     while !stop.load(Ordering::Relaxed) {
         match jobs.recv_timeout(Duration::from_millis(50)) {
             Ok(job) => {
-                let reply = run_job(&relay.me, &job, |part, bytes| {
-                    client
-                        .call(part, bytes, PART_TIMEOUT)
-                        .map_err(|e| e.to_string())
-                });
-                relay.answer(&job.peer, job.id, reply);
+                let known = workers.iter().position(|(part, ..)| *part == job.part);
+                let worker = match known {
+                    Some(i) => workers.get(i).map(|(_, tx, _)| tx),
+                    None if workers.len() < MAX_PART_WORKERS => match spawn(workers.len()) {
+                        Some((tx, h)) => {
+                            workers.push((job.part.clone(), tx, h));
+                            workers.last().map(|(_, tx, _)| tx)
+                        }
+                        None => None,
+                    },
+                    None => {
+                        if overflow.is_none() {
+                            overflow = spawn(MAX_PART_WORKERS);
+                        }
+                        overflow.as_ref().map(|(tx, _)| tx)
+                    }
+                };
+                let unsent = match worker {
+                    Some(tx) => tx.send(job).err().map(|mpsc::SendError(job)| job),
+                    None => Some(job),
+                };
+                if let Some(job) = unsent {
+                    let reply = run_job(&relay.me, &job, |_, _| Err("no worker to ask it".into()));
+                    relay.answer(&job.peer, job.id, reply);
+                }
             }
             Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => return,
+            Err(RecvTimeoutError::Disconnected) => break,
         }
+    }
+    // Closing the channels ends the workers once their current call is answered.
+    let handles: Vec<_> = workers
+        .into_iter()
+        .map(|(_, _, h)| h)
+        .chain(overflow.map(|(_, h)| h))
+        .collect();
+    for h in handles {
+        let _ = h.join();
+    }
+}
+
+/// One worker of [`serve_loop`]: runs the calls it is given, one after another.
+fn serve_part(prefix: &str, relay: &Relay, jobs: &Receiver<Job>) {
+    let client = Transport::new(prefix)
+        .map_err(|e| e.to_string())
+        .and_then(|t| AdminClient::new(&t).map_err(|e| e.to_string()));
+    if let Err(e) = &client {
+        tracing::warn!("admin calls from other hosts cannot be served: {e}");
+    }
+    while let Ok(job) = jobs.recv() {
+        let reply = run_job(&relay.me, &job, |part, bytes| match &client {
+            Ok(c) => c.call(part, bytes, PART_TIMEOUT).map_err(|e| e.to_string()),
+            Err(e) => Err(format!("this host's bridge has no admin client: {e}")),
+        });
+        relay.answer(&job.peer, job.id, reply);
     }
 }
 
@@ -479,5 +535,70 @@ mod tests {
                 .unwrap()
                 .contains("cannot carry another")
         );
+    }
+
+    #[test]
+    fn a_stuck_part_holds_up_only_the_calls_to_itself() {
+        use mca_runtime::admin_transport::AdminServer;
+        let prefix = format!("mca-ut-relay-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let stop = Arc::new(AtomicBool::new(false));
+        let release = Arc::new(AtomicBool::new(false));
+        // Part "stuck" answers nothing until released; part "quick" answers at once.
+        let part = |name: &'static str, gate: Option<Arc<AtomicBool>>| {
+            let (t, stop) = (t.clone(), stop.clone());
+            std::thread::spawn(move || {
+                let server = AdminServer::new(&t, name).expect("server");
+                while !stop.load(Ordering::Relaxed) {
+                    if gate.as_ref().is_none_or(|g| g.load(Ordering::SeqCst)) {
+                        server
+                            .serve(|_| format!(r#"{{"ok":true,"data":"{name}"}}"#).into_bytes())
+                            .expect("serve");
+                    }
+                    server.wait(Duration::from_millis(2));
+                }
+            })
+        };
+        let parts = [part("stuck", Some(release.clone())), part("quick", None)];
+        let (relay, jobs) = Relay::new("robot", &["ops".into()]);
+        let serving = {
+            let (relay, stop) = (relay.clone(), stop.clone());
+            std::thread::spawn(move || serve_loop(prefix, relay, jobs, stop))
+        };
+        for (id, part) in [(1, "stuck"), (2, "quick")] {
+            let call = Message::AdminCall {
+                id,
+                part: part.into(),
+                request: r#"{"op":"stats"}"#.into(),
+            };
+            assert!(relay.received("ops", &call));
+        }
+        let next_reply = |within: Duration| {
+            let until = Instant::now() + within;
+            while Instant::now() < until {
+                if let Some(Message::AdminReply { id, reply }) = relay.next_frame("ops") {
+                    return Some((id, reply.to_string()));
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            None
+        };
+        let first = next_reply(Duration::from_secs(10));
+        assert_eq!(
+            first,
+            Some((2, r#"{"ok":true,"data":"quick"}"#.to_string())),
+            "the quick part answers first, while the stuck one is still asked"
+        );
+        release.store(true, Ordering::SeqCst);
+        assert_eq!(
+            next_reply(Duration::from_secs(10)),
+            Some((1, r#"{"ok":true,"data":"stuck"}"#.to_string()))
+        );
+        stop.store(true, Ordering::Relaxed);
+        serving.join().expect("serve loop");
+        for p in parts {
+            p.join().expect("part");
+        }
+        t.remove_idle_leftovers();
     }
 }
