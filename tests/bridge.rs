@@ -950,16 +950,30 @@ fn garbage_and_bad_frames_on_the_port_leave_the_bridge_running() {
 
 #[test]
 fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
-    let (pid, lines) = bench_json(&["bridge", "--json", "--rounds", "200", "--warmup", "20"]);
+    let (pid, lines) = bench_json(&[
+        "bridge", "--json", "--rounds", "400", "--blocks", "2", "--warmup", "20",
+    ]);
     let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
     assert_eq!(cases, ["64B", "64KiB"]);
     for l in &lines {
-        // Two alternations of 200 measured round trips each, on both sides.
+        // Two blocks of 200 measured round trips each, on both sides.
         assert_eq!(
             (l["samples"].as_u64(), l["baseline_samples"].as_u64()),
             (Some(400), Some(400)),
             "{l}"
         );
+        assert_eq!(l["blocks"].as_u64(), Some(2), "{l}");
+        let blocks = |k: &str| -> Vec<f64> {
+            l[k].as_array()
+                .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+                .unwrap_or_default()
+        };
+        let (ours, raw) = (blocks("block_p50_ns"), blocks("baseline_block_p50_ns"));
+        assert!(ours.len() == 2 && raw.len() == 2, "{l}");
+        // With two pairs the median pair is the upper one (index len / 2).
+        let mut pairs: Vec<f64> = ours.iter().zip(&raw).map(|(o, r)| o / r).collect();
+        pairs.sort_by(f64::total_cmp);
+        assert_eq!(l["paired_ratio_p50"].as_f64(), pairs.get(1).copied(), "{l}");
         for k in ["p50_ns", "baseline_p50_ns", "ratio_p50", "ratio_throughput"] {
             assert!(l[k].as_f64().is_some_and(|v| v > 0.0), "{k} in {l}");
         }

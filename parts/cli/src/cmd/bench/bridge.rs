@@ -24,10 +24,14 @@ pub struct Args {
     /// Print one JSON object per case.
     #[arg(long)]
     json: bool,
-    /// Measured round trips per case and side.
-    #[arg(long, default_value_t = 5_000)]
+    /// Measured round trips per case and side, in all blocks together.
+    #[arg(long, default_value_t = 10_000)]
     rounds: usize,
-    /// Round trips discarded first.
+    /// Blocks per case: raw TCP and the bridged path take turns this many times, each block
+    /// with fresh processes, so a change of the guest's state between blocks hits both alike.
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u16).range(1..))]
+    blocks: u16,
+    /// Round trips discarded at the start of every block.
     #[arg(long, default_value_t = 500)]
     warmup: usize,
 }
@@ -55,7 +59,7 @@ pub fn tcp_echo(a: EchoArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn raw_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
+fn raw_case(bytes: usize, a: &Args, rounds: usize) -> anyhow::Result<Vec<u64>> {
     let l = TcpListener::bind("127.0.0.1:0")?;
     let addr = l.local_addr()?.to_string();
     let _peer = spawn_peer(&[
@@ -70,8 +74,8 @@ fn raw_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
     s.set_nodelay(true)?;
     let out = vec![7u8; bytes];
     let mut back = vec![0u8; bytes];
-    let mut rtts = Vec::with_capacity(a.rounds);
-    for i in 0..a.rounds + a.warmup {
+    let mut rtts = Vec::with_capacity(rounds);
+    for i in 0..rounds + a.warmup {
         let t = mono_ns();
         s.write_all(&out)?;
         s.read_exact(&mut back)?;
@@ -111,7 +115,7 @@ spin = "0us"
 
 /// The bridged case: `bench.ping` in part `ping` on host a (in this process), `bench.echo` in
 /// part `echo` on host b (its own process), one bridge per host.
-fn bridge_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
+fn bridge_case(bytes: usize, a: &Args, rounds: usize) -> anyhow::Result<Vec<u64>> {
     let width = bytes / 8;
     let dir = std::env::temp_dir().join(format!("mca-bench-bridge-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -124,7 +128,7 @@ fn bridge_case(bytes: usize, a: &Args) -> anyhow::Result<Vec<u64>> {
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let base = unique_prefix(&format!("bridge{bytes}"));
     let (pa, pb) = (format!("{base}-a"), format!("{base}-b"));
-    let result = bridged_rounds(sys, registry, &path_s, &pa, &pb, a);
+    let result = bridged_rounds(sys, registry, &path_s, &pa, &pb, a, rounds);
     let _ = std::fs::remove_dir_all(&dir);
     clean_prefix(&pa);
     clean_prefix(&pb);
@@ -139,11 +143,12 @@ fn bridged_rounds(
     pa: &str,
     pb: &str,
     a: &Args,
+    rounds: usize,
 ) -> anyhow::Result<Vec<u64>> {
     let _echo = spawn_peer(&["part", path_s, "echo", "--prefix", pb])?;
     let _bridge_b = spawn_peer(&["bridge", path_s, "--host", "b", "--prefix", pb])?;
     let _bridge_a = spawn_peer(&["bridge", path_s, "--host", "a", "--prefix", pa])?;
-    let want = a.rounds + a.warmup;
+    let want = rounds + a.warmup;
     let mut rtts = ping_rounds(sys, registry, pa, want, Duration::from_secs(180), "bridged")?;
     rtts.truncate(want);
     Ok(rtts.split_off(a.warmup))
@@ -152,14 +157,32 @@ fn bridged_rounds(
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
     for (case, bytes) in [("64B", 64usize), ("64KiB", 65_536usize)] {
-        // Alternate baseline and bridge twice so drift in machine load hits both alike.
+        // Alternate baseline and bridge block by block: raw TCP on this guest moves between
+        // states (a same-core hand-off of ~2.5 us, ~11 us, an idle-core wake-up of ~35 us one
+        // way) within minutes, and only many turns give both sides the same mix.
         let mut raw = Vec::new();
         let mut ours = Vec::new();
-        for _ in 0..2 {
-            raw.extend(raw_case(bytes, &a)?);
-            ours.extend(bridge_case(bytes, &a)?);
-        }
+        let (mut raw_blocks, mut our_blocks) = (Vec::new(), Vec::new());
+        let blocks = usize::from(a.blocks);
+        let per_block = a.rounds.div_ceil(blocks).max(1);
         let half = |v: &[u64]| percentile(v, 0.5) as f64 / 2.0;
+        for _ in 0..blocks {
+            let r = raw_case(bytes, &a, per_block)?;
+            raw_blocks.push(half(&r));
+            raw.extend(r);
+            let o = bridge_case(bytes, &a, per_block)?;
+            our_blocks.push(half(&o));
+            ours.extend(o);
+        }
+        // As in `bench edge`: the median over block pairs of bridged / raw block median, beside
+        // the pooled figures the targets are about.
+        let mut pair_ratios: Vec<f64> = our_blocks
+            .iter()
+            .zip(&raw_blocks)
+            .map(|(o, r)| o / r)
+            .collect();
+        pair_ratios.sort_by(f64::total_cmp);
+        let paired = pair_ratios.get(pair_ratios.len() / 2).copied();
         let rate = |v: &[u64]| {
             let secs = v.iter().sum::<u64>() as f64 / 1e9;
             (2 * bytes * v.len()) as f64 / secs / (1024.0 * 1024.0)
@@ -178,7 +201,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
                 "p99_ns": percentile(&ours, 0.99) as f64 / 2.0, "baseline_p99_ns": percentile(&raw, 0.99) as f64 / 2.0,
                 "throughput_mib_s": tp, "baseline_throughput_mib_s": btp, "ratio_throughput": tp / btp,
-                "samples": ours.len(), "baseline_samples": raw.len(),
+                "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
+                "block_p50_ns": our_blocks, "baseline_block_p50_ns": raw_blocks,
+                "paired_ratio_p50": paired,
                 "target_ratio_p50": 1.10, "target_ratio_throughput": (bytes >= 65_536).then_some(0.80), "target_met": met,
             }),
         );
