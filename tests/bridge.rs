@@ -578,6 +578,72 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+#[test]
+fn a_host_nothing_crosses_to_is_listed_and_reached_through_its_own_admin_link() {
+    let tmp = tempdir("bridge-third");
+    let (cfg, _) = two_hosts(&tmp, "three.toml", "", "");
+    // A third host, vision, with a plant of its own that exchanges nothing with robot or ops:
+    // only the admin links (ops dials vision, robot dials vision: names sort first) join it.
+    let text = std::fs::read_to_string(&cfg).expect("config");
+    let vision = format!(
+        "[hosts.vision]\naddress = \"127.0.0.1:{}\"\n\
+         [parts.camera]\nhost = \"vision\"\n[parts.camera.threads.main]\ncycle = \"10ms\"\n\
+         [modules.lens]\ntype = \"demo.plant\"\npart = \"camera\"\nparams = {{ noise = 0.0 }}\n",
+        free_port()
+    );
+    std::fs::write(&cfg, format!("{text}\n{vision}")).expect("write config");
+    let (pr, po, pv) = (prefix("br3-robot"), prefix("br3-ops"), prefix("br3-vision"));
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "16"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "15"]);
+    let vis = Launch::start(&cfg, &pv, &["--host", "vision", "--duration", "14"]);
+    let on_ops = wait_listed(
+        &po,
+        &[
+            ("supervisor", "ops", false),
+            ("plant", "robot", true),
+            ("camera", "vision", true),
+        ],
+    );
+    let on_vision = wait_listed(
+        &pv,
+        &[
+            ("camera", "vision", false),
+            ("plant", "robot", true),
+            ("supervisor", "ops", true),
+        ],
+    );
+    // Calls both ways over a link that carries nothing else: ops sets the lens's mass, vision
+    // shows it; vision sets the supervisor's second setpoint, ops shows it.
+    let calls = (|| {
+        admin_json(&po, &["set", "lens.mass", "2.5"])?;
+        let mass = param_value(&pv, "lens.mass");
+        if mass != Some(2.5) {
+            return Err(format!(
+                "vision shows lens.mass = {mass:?} after ops set it to 2.5"
+            ));
+        }
+        admin_json(&pv, &["set", "setpoints.high", "0.35"])?;
+        let high = param_value(&po, "setpoints.high");
+        if high != Some(0.35) {
+            return Err(format!(
+                "ops shows setpoints.high = {high:?} after vision set it"
+            ));
+        }
+        Ok(())
+    })();
+    let (vcode, vout) = vis.finish(Duration::from_secs(60));
+    let (code, out) = ops.finish(Duration::from_secs(60));
+    let (rcode, rout) = robot.finish(Duration::from_secs(60));
+    let all = format!("{vout}\n---\n{out}\n---\n{rout}");
+    assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{all}");
+    assert!(on_vision.is_ok(), "vision lists: {on_vision:?}\n{all}");
+    assert!(calls.is_ok(), "admin calls: {calls:?}\n{all}");
+    // The bridges say what the third host's links are for.
+    assert!(vout.contains("admin calls and listings only"), "{vout}");
+    assert_eq!((vcode, code, rcode), (Some(0), Some(0), Some(0)), "{all}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
 /// The elements (`name`, `value`, ...) of one edge of a module on one host, as
 /// `mca admin show --json` gives them.
 fn shown_edge(prefix: &str, module: &str, edge: &str) -> Option<Vec<serde_json::Value>> {

@@ -47,7 +47,7 @@ use std::time::Duration;
 
 use mca_runtime::Transport;
 
-pub use plan::{BridgePlan, has_crossings, plan};
+pub use plan::{BridgePlan, needs_bridge, plan};
 
 /// Connect, handshake and write timeout towards a peer.
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(2);

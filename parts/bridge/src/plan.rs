@@ -94,9 +94,12 @@ impl Direction {
 pub struct BridgePlan {
     pub system: String,
     pub host: Host,
-    /// To each peer that consumes something of ours (one dialled link each).
+    /// To each peer that consumes something of ours (one dialled link each), and to each peer
+    /// whose name sorts after ours with which nothing crosses either way (an empty direction: the link
+    /// carries admin calls and listings only).
     pub outgoing: Vec<(Host, Direction)>,
-    /// From each peer that produces something we consume (one accepted link each).
+    /// From each peer that produces something we consume (one accepted link each), and from
+    /// each peer whose name sorts before ours with which nothing crosses (empty, as above).
     pub incoming: Vec<(Host, Direction)>,
 }
 
@@ -202,9 +205,19 @@ fn direction(sys: &System, from: &str, to: &str) -> Direction {
     }
 }
 
-/// Whether any edge or blackboard crosses hosts (the launcher starts a bridge only then).
-pub fn has_crossings(sys: &System) -> bool {
-    !crossings(sys).is_empty() || !board_crossings(sys).is_empty()
+/// Hosts that run at least one part: the hosts a bridge runs on.
+fn hosts_with_parts(sys: &System) -> Vec<&Host> {
+    sys.hosts
+        .iter()
+        .filter(|h| sys.parts.iter().any(|p| p.host.as_ref() == Some(&h.name)))
+        .collect()
+}
+
+/// Whether the launcher starts a bridge: when parts run on two hosts or more. Every such pair is
+/// linked, whether or not anything crosses between them, so each host's admin tool lists and
+/// reaches every other host's parts.
+pub fn needs_bridge(sys: &System) -> bool {
+    hosts_with_parts(sys).len() >= 2
 }
 
 /// The plan of `host`'s bridge.
@@ -234,13 +247,21 @@ pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
     }
     let mut outgoing = Vec::new();
     let mut incoming = Vec::new();
+    let running = hosts_with_parts(sys);
+    let me_runs = running.iter().any(|h| h.name == host);
     for peer in sys.hosts.iter().filter(|h| h.name != host) {
         let out = direction(sys, host, &peer.name);
-        if !out.edges.is_empty() || !out.boards.is_empty() {
+        let inc = direction(sys, &peer.name, host);
+        let carries = |d: &Direction| !d.edges.is_empty() || !d.boards.is_empty();
+        let (sends, receives) = (carries(&out), carries(&inc));
+        // Nothing crosses, yet both hosts run parts: a link for admin calls and listings alone,
+        // dialled by the host whose name sorts first (both sides derive the same choice).
+        let admin_only =
+            !sends && !receives && me_runs && running.iter().any(|h| h.name == peer.name);
+        if sends || (admin_only && host < peer.name.as_str()) {
             outgoing.push((peer.clone(), out));
         }
-        let inc = direction(sys, &peer.name, host);
-        if !inc.edges.is_empty() || !inc.boards.is_empty() {
+        if receives || (admin_only && host > peer.name.as_str()) {
             incoming.push((peer.clone(), inc));
         }
     }
@@ -250,4 +271,111 @@ pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
         outgoing,
         incoming,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn registry() -> mca_core::Registry {
+        let mut r = mca_core::Registry::new();
+        mca_demo_modules::register(&mut r).expect("demo modules register");
+        r
+    }
+
+    /// Hosts robot, ops and vision (and an idle spare); the plant on robot, a controller on
+    /// `pid_host`, a supervisor on vision; `edges` wires them.
+    fn system(pid_host: &str, edges: &str) -> System {
+        let text = format!(
+            "[system]\nname = \"t\"\n\
+             [hosts.robot]\naddress = \"127.0.0.1:7801\"\n\
+             [hosts.ops]\naddress = \"127.0.0.1:7802\"\n\
+             [hosts.vision]\naddress = \"127.0.0.1:7803\"\n\
+             [hosts.spare]\naddress = \"127.0.0.1:7804\"\n\
+             [parts.p]\nhost = \"robot\"\n[parts.p.threads.main]\ncycle = \"1ms\"\n\
+             [parts.c]\nhost = \"{pid_host}\"\n[parts.c.threads.main]\ncycle = \"10ms\"\n\
+             [parts.s]\nhost = \"vision\"\n[parts.s.threads.main]\ncycle = \"100ms\"\n\
+             [modules.plant]\ntype = \"demo.plant\"\npart = \"p\"\n\
+             [modules.pid]\ntype = \"demo.pid\"\npart = \"c\"\n\
+             [modules.sup]\ntype = \"demo.supervisor\"\npart = \"s\"\n{edges}"
+        );
+        mca_config::load_str("t.toml", &text, &registry()).expect("valid config")
+    }
+
+    /// (peer, edges and boards carried) by peer name.
+    fn peers(v: &[(Host, Direction)]) -> Vec<(&str, usize)> {
+        let mut p: Vec<_> = v
+            .iter()
+            .map(|(h, d)| (h.name.as_str(), d.edges.len() + d.boards.len()))
+            .collect();
+        p.sort();
+        p
+    }
+
+    const PLANT_TO_PID: &str = "[[edges]]\nfrom = \"plant.sensor_out\"\nto = \"pid.sensor_in\"\n";
+
+    #[test]
+    fn hosts_with_nothing_crossing_get_an_admin_link_dialled_by_the_first_name() {
+        let sys = system("ops", PLANT_TO_PID);
+        assert!(needs_bridge(&sys));
+        // robot -> ops carries the plant's sensor output; vision exchanges nothing with either.
+        let robot = plan(&sys, "robot").expect("robot plan");
+        assert_eq!(peers(&robot.outgoing), [("ops", 1), ("vision", 0)]);
+        assert!(robot.incoming.is_empty());
+        let ops = plan(&sys, "ops").expect("ops plan");
+        assert_eq!(peers(&ops.incoming), [("robot", 1)]);
+        assert_eq!(peers(&ops.outgoing), [("vision", 0)]);
+        let vision = plan(&sys, "vision").expect("vision plan");
+        assert_eq!(peers(&vision.incoming), [("ops", 0), ("robot", 0)]);
+        assert!(vision.outgoing.is_empty());
+        // A host without parts runs no bridge: nobody dials it, nor does it get a plan's links.
+        let spare = plan(&sys, "spare").expect("spare plan");
+        assert!(spare.outgoing.is_empty() && spare.incoming.is_empty());
+        // Both ends of every link agree on its layout, empty or not.
+        for (from, to) in [("robot", "ops"), ("robot", "vision"), ("ops", "vision")] {
+            let d = plan(&sys, from).expect("plan");
+            let a = plan(&sys, to).expect("plan");
+            let out = d
+                .outgoing
+                .iter()
+                .find(|(h, _)| h.name == to)
+                .map(|(_, d)| d.layout());
+            let inc = a
+                .incoming
+                .iter()
+                .find(|(h, _)| h.name == from)
+                .map(|(_, d)| d.layout());
+            assert!(out.is_some() && out == inc, "{from} -> {to}");
+        }
+    }
+
+    #[test]
+    fn a_link_that_carries_something_is_dialled_by_the_sender_whatever_the_names() {
+        // vision -> robot (the supervisor's setpoint to the plant's host) and nothing else
+        // across: vision dials though "robot" sorts first, and ops (no parts) has no links.
+        let sys = system(
+            "robot",
+            "[[edges]]\nfrom = \"sup.control_out.setpoint\"\nto = \"pid.control_in.setpoint\"\n",
+        );
+        let robot = plan(&sys, "robot").expect("robot plan");
+        assert_eq!(peers(&robot.incoming), [("vision", 1)]);
+        assert!(robot.outgoing.is_empty());
+        let vision = plan(&sys, "vision").expect("vision plan");
+        assert_eq!(peers(&vision.outgoing), [("robot", 1)]);
+        assert!(vision.incoming.is_empty());
+        let ops = plan(&sys, "ops").expect("ops plan");
+        assert!(ops.outgoing.is_empty() && ops.incoming.is_empty());
+    }
+
+    #[test]
+    fn one_host_with_parts_needs_no_bridge() {
+        let text = "[system]\nname = \"t\"\n[hosts.robot]\naddress = \"127.0.0.1:7801\"\n\
+                    [hosts.ops]\naddress = \"127.0.0.1:7802\"\n\
+                    [parts.p]\nhost = \"robot\"\n[parts.p.threads.main]\ncycle = \"1ms\"\n\
+                    [modules.plant]\ntype = \"demo.plant\"\npart = \"p\"\n";
+        let sys = mca_config::load_str("t.toml", text, &registry()).expect("valid config");
+        assert!(!needs_bridge(&sys));
+        let robot = plan(&sys, "robot").expect("robot plan");
+        assert!(robot.outgoing.is_empty() && robot.incoming.is_empty());
+    }
 }

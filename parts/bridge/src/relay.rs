@@ -132,8 +132,8 @@ impl Relay {
         let Some(peer) = self.peers.get(host) else {
             let known: Vec<&str> = self.peers.keys().map(String::as_str).collect();
             return Err(format!(
-                "host '{}' has no bridge link to host '{host}' (nothing crosses between them; \
-                 linked: {})",
+                "host '{}' has no bridge link to host '{host}' (it runs no parts in this \
+                 config; linked: {})",
                 self.me,
                 if known.is_empty() {
                     "none".to_string()

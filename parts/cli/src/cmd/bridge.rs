@@ -68,28 +68,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let span = tracing::info_span!("bridge", host = %host);
     let _g = span.enter();
-    for (peer, dir) in &plan.outgoing {
-        // Edges by producer port, blackboards by name.
-        let edges: Vec<String> = dir
+    // Edges by producer port, blackboards by name.
+    let carried = |dir: &mca_bridge::plan::Direction| {
+        let what: Vec<String> = dir
             .edges
             .iter()
             .map(|e| format!("{}.{}", e.module, e.kind))
             .chain(dir.boards.iter().map(|b| format!("blackboard {}", b.name)))
             .collect();
-        tracing::info!("to {} at {}: {}", peer.name, peer.address, edges.join(", "));
+        if what.is_empty() {
+            "admin calls and listings only".to_string()
+        } else {
+            what.join(", ")
+        }
+    };
+    for (peer, dir) in &plan.outgoing {
+        tracing::info!("to {} at {}: {}", peer.name, peer.address, carried(dir));
     }
     for (peer, dir) in &plan.incoming {
-        // Edges by producer port, blackboards by name.
-        let edges: Vec<String> = dir
-            .edges
-            .iter()
-            .map(|e| format!("{}.{}", e.module, e.kind))
-            .chain(dir.boards.iter().map(|b| format!("blackboard {}", b.name)))
-            .collect();
-        tracing::info!("from {}: {}", peer.name, edges.join(", "));
+        tracing::info!("from {}: {}", peer.name, carried(dir));
     }
     if plan.outgoing.is_empty() && plan.incoming.is_empty() {
-        tracing::info!("no edge or blackboard crosses host '{host}': nothing to carry");
+        tracing::info!("no other host of this system runs parts: host '{host}' has no links");
     }
     if let Some(d) = args.duration {
         let stop = stop.clone();

@@ -237,9 +237,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if parts.is_empty() {
         anyhow::bail!("no parts to start on host {:?}", args.host);
     }
-    // Edges crossing hosts need this host's bridge; it restarts always, like a part that must not be missing.
+    // Parts on other hosts need this host's bridge (for what crosses, and for the admin tool to
+    // reach them); it restarts always, like a part that must not be missing.
     if let Some(host) = &args.host
-        && mca_bridge::has_crossings(&sys)
+        && mca_bridge::needs_bridge(&sys)
     {
         let part = Part {
             name: "bridge".into(),
