@@ -1039,7 +1039,13 @@ fn bench_bridge_runs_both_cases_through_two_parts_and_two_bridges() {
         // With two pairs the median pair is the upper one (index len / 2).
         let mut pairs: Vec<f64> = ours.iter().zip(&raw).map(|(o, r)| o / r).collect();
         pairs.sort_by(f64::total_cmp);
-        assert_eq!(l["paired_ratio_p50"].as_f64(), pairs.get(1).copied(), "{l}");
+        // Within a few ulps: serde_json's default float parser may miss the last digit.
+        let (got, want) = (l["paired_ratio_p50"].as_f64(), pairs.get(1).copied());
+        assert!(
+            got.zip(want)
+                .is_some_and(|(g, w)| (g - w).abs() <= 1e-12 * w.abs()),
+            "paired_ratio_p50 {got:?}, recomputed {want:?}, in {l}"
+        );
         for k in ["p50_ns", "baseline_p50_ns", "ratio_p50", "ratio_throughput"] {
             assert!(l[k].as_f64().is_some_and(|v| v > 0.0), "{k} in {l}");
         }

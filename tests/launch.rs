@@ -390,7 +390,12 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
             "100 round trips per block and side: {l}"
         );
         assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
-        for k in ["block_p50_ns", "baseline_block_p50_ns"] {
+        for k in [
+            "block_p50_ns",
+            "baseline_block_p50_ns",
+            "block_p99_ns",
+            "baseline_block_p99_ns",
+        ] {
             let blocks = l[k].as_array().map(Vec::as_slice).unwrap_or_default();
             assert_eq!(blocks.len(), 3, "{k} in {l}");
             assert!(
@@ -414,13 +419,26 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
                 .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
                 .unwrap_or_default()
         };
-        let mut pairs: Vec<f64> = blocks("block_p50_ns")
-            .iter()
-            .zip(blocks("baseline_block_p50_ns"))
-            .map(|(o, r)| o / r)
-            .collect();
-        pairs.sort_by(f64::total_cmp);
-        assert_eq!(l["paired_ratio_p50"].as_f64(), pairs.get(1).copied(), "{l}");
+        for q in ["p50", "p99"] {
+            let mut pairs: Vec<f64> = blocks(&format!("block_{q}_ns"))
+                .iter()
+                .zip(blocks(&format!("baseline_block_{q}_ns")))
+                .map(|(o, r)| o / r)
+                .collect();
+            pairs.sort_by(f64::total_cmp);
+            let key = format!("paired_ratio_{q}");
+            // Within a few ulps: serde_json's default float parser may miss the last digit.
+            let (got, want) = (l[&key].as_f64(), pairs.get(1).copied());
+            assert!(
+                got.zip(want)
+                    .is_some_and(|(g, w)| (g - w).abs() <= 1e-12 * w.abs()),
+                "{key} {got:?}, recomputed {want:?}, in {l}"
+            );
+        }
+        // A block's p99 is never below its median.
+        for (m, t) in blocks("block_p50_ns").iter().zip(blocks("block_p99_ns")) {
+            assert!(t >= *m, "{l}");
+        }
     }
     for width in [1, 512] {
         let prefix = format!("bench-edge{width}-{pid}");

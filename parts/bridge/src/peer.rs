@@ -30,6 +30,10 @@ use crate::{LinkStats, REFRESH_NS};
 /// How long the thread keeps polling hot after the last frame in either direction.
 pub const HOT_NS: u64 = 2_000_000;
 const COLD_SLEEP: Duration = Duration::from_micros(100);
+/// The idle sleep of a link that carries no edge or blackboard either way: admin calls, which
+/// take tens of milliseconds end to end, do not need a 100 us reaction, and ten times fewer
+/// wake-ups leave the cores to the parts.
+const ADMIN_ONLY_SLEEP: Duration = Duration::from_millis(1);
 
 /// The sending side's connections: where our connector hands them over, where to report one
 /// lost, and the connector itself until the link thread starts it.
@@ -132,6 +136,13 @@ impl PeerLink {
             None => None,
         };
         let _ = ready.send(Ok(()));
+        let admin_only = self.outgoing.as_ref().is_none_or(|(d, ..)| d.is_empty())
+            && self.incoming.as_ref().is_none_or(|(d, ..)| d.is_empty());
+        let cold_sleep = if admin_only {
+            ADMIN_ONLY_SLEEP
+        } else {
+            COLD_SLEEP
+        };
         let mut conn: Option<Box<dyn Conn>> = None;
         let mut link: Option<Accepted> = None;
         let mut last_traffic = 0;
@@ -212,7 +223,7 @@ impl PeerLink {
             if mono_ns() - last_traffic < HOT_NS {
                 std::thread::yield_now();
             } else {
-                std::thread::sleep(COLD_SLEEP);
+                std::thread::sleep(cold_sleep);
             }
         }
         if let Some(i) = inc.as_mut() {

@@ -66,6 +66,11 @@ impl Direction {
         Ok((Some(set), boards))
     }
 
+    /// Whether this direction carries nothing (a link for admin calls and listings only).
+    pub fn is_empty(&self) -> bool {
+        self.edges.is_empty() && self.boards.is_empty()
+    }
+
     /// A digest of the edge list, exchanged at connect so bridges started from different configs
     /// refuse each other instead of mixing up edge indices. FNV-1a: a checksum, not security.
     pub fn layout(&self) -> u64 {
@@ -252,8 +257,7 @@ pub fn plan(sys: &System, host: &str) -> Result<BridgePlan, PlanError> {
     for peer in sys.hosts.iter().filter(|h| h.name != host) {
         let out = direction(sys, host, &peer.name);
         let inc = direction(sys, &peer.name, host);
-        let carries = |d: &Direction| !d.edges.is_empty() || !d.boards.is_empty();
-        let (sends, receives) = (carries(&out), carries(&inc));
+        let (sends, receives) = (!out.is_empty(), !inc.is_empty());
         // Nothing crosses, yet both hosts run parts: a link for admin calls and listings alone,
         // dialled by the host whose name sorts first (both sides derive the same choice).
         let admin_only =

@@ -166,23 +166,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let blocks = usize::from(a.blocks);
         let per_block = a.rounds.div_ceil(blocks).max(1);
         let half = |v: &[u64]| percentile(v, 0.5) as f64 / 2.0;
-        for _ in 0..blocks {
-            let r = raw_case(bytes, &a, per_block)?;
-            raw_blocks.push(half(&r));
-            raw.extend(r);
-            let o = bridge_case(bytes, &a, per_block)?;
-            our_blocks.push(half(&o));
-            ours.extend(o);
+        for i in 0..blocks {
+            // Pairs alternate which side runs first (ABBA), as in `bench edge`.
+            let (mut r_raw, mut r_ours) = (Vec::new(), Vec::new());
+            for raw_side in [i % 2 == 0, i % 2 != 0] {
+                if raw_side {
+                    r_raw = raw_case(bytes, &a, per_block)?;
+                } else {
+                    r_ours = bridge_case(bytes, &a, per_block)?;
+                }
+            }
+            raw_blocks.push(half(&r_raw));
+            raw.extend(r_raw);
+            our_blocks.push(half(&r_ours));
+            ours.extend(r_ours);
         }
-        // As in `bench edge`: the median over block pairs of bridged / raw block median, beside
-        // the pooled figures the targets are about.
-        let mut pair_ratios: Vec<f64> = our_blocks
-            .iter()
-            .zip(&raw_blocks)
-            .map(|(o, r)| o / r)
-            .collect();
-        pair_ratios.sort_by(f64::total_cmp);
-        let paired = pair_ratios.get(pair_ratios.len() / 2).copied();
+        let paired = super::edge::paired(&our_blocks, &raw_blocks);
         let rate = |v: &[u64]| {
             let secs = v.iter().sum::<u64>() as f64 / 1e9;
             (2 * bytes * v.len()) as f64 / secs / (1024.0 * 1024.0)

@@ -88,6 +88,30 @@ fn framework_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow
     Ok(rtts)
 }
 
+/// One block's one-way figures.
+struct Block {
+    p50: f64,
+    p99: f64,
+}
+
+impl Block {
+    fn of(rtts: &[u64]) -> Block {
+        Block {
+            p50: percentile(rtts, 0.5) as f64 / 2.0,
+            p99: percentile(rtts, 0.99) as f64 / 2.0,
+        }
+    }
+}
+
+/// The median over block pairs of ours / baseline. A pair ran within a fraction of a second,
+/// mostly at one level of the guest, so this shows the framework's own share when the pooled
+/// figure falls between the levels of an uneven mix of blocks.
+pub(super) fn paired(ours: &[f64], baseline: &[f64]) -> Option<f64> {
+    let mut r: Vec<f64> = ours.iter().zip(baseline).map(|(o, b)| o / b).collect();
+    r.sort_by(f64::total_cmp);
+    r.get(r.len() / 2).copied()
+}
+
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
     for (case, width) in [("8B", 1usize), ("4KiB", 512usize)] {
@@ -102,32 +126,34 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let (mut raw_blocks, mut our_blocks) = (Vec::new(), Vec::new());
         let blocks = usize::from(a.blocks);
         let per_block = a.rounds.div_ceil(blocks).max(1);
-        let block_p50 = |v: &[u64]| percentile(v, 0.5) as f64 / 2.0;
-        for _ in 0..blocks {
-            let r = raw_case(width, &a, per_block, &prefix).and_then(|raw_rtts| {
-                raw_blocks.push(block_p50(&raw_rtts));
-                raw.extend(raw_rtts);
-                framework_case(width, &a, per_block, &prefix)
-            });
+        for i in 0..blocks {
+            // Pairs alternate which side runs first (ABBA), so a drift of the guest within a
+            // pair, or whatever the side that runs second inherits from the first, falls on
+            // both sides alike.
+            let (mut r_raw, mut r_ours) = (Vec::new(), Vec::new());
+            for raw_side in [i % 2 == 0, i % 2 != 0] {
+                let r = if raw_side {
+                    raw_case(width, &a, per_block, &prefix).map(|v| r_raw = v)
+                } else {
+                    framework_case(width, &a, per_block, &prefix).map(|v| r_ours = v)
+                };
+                if r.is_err() {
+                    clean_prefix(&prefix);
+                }
+                r?;
+            }
             clean_prefix(&prefix);
-            let r = r?;
-            our_blocks.push(block_p50(&r));
-            ours.extend(r);
+            raw_blocks.push(Block::of(&r_raw));
+            raw.extend(r_raw);
+            our_blocks.push(Block::of(&r_ours));
+            ours.extend(r_ours);
         }
         let half = |v: &[u64], q| percentile(v, q) as f64 / 2.0;
         let (p50, p99) = (half(&ours, 0.5), half(&ours, 0.99));
         let (b50, b99) = (half(&raw, 0.5), half(&raw, 0.99));
-        // Beside the pooled figures (which the targets are about): the median over block pairs
-        // of framework block median / baseline block median. A pair ran within a fraction of a
-        // second, mostly at one level of the guest, so this shows the framework's own share
-        // when the pooled p50 falls between the levels of a near even mix.
-        let mut pair_ratios: Vec<f64> = our_blocks
-            .iter()
-            .zip(&raw_blocks)
-            .map(|(o, r)| o / r)
-            .collect();
-        pair_ratios.sort_by(f64::total_cmp);
-        let paired = pair_ratios.get(pair_ratios.len() / 2).copied();
+        // Beside the pooled figures (which the targets are about): `paired` per figure.
+        let p50s = |v: &[Block]| v.iter().map(|b| b.p50).collect::<Vec<_>>();
+        let p99s = |v: &[Block]| v.iter().map(|b| b.p99).collect::<Vec<_>>();
         let met = p50 / b50 <= 1.10 && p99 / b99 <= 1.20;
         all_met &= met;
         emit(
@@ -138,8 +164,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
                 "p99_ns": p99, "baseline_p99_ns": b99, "ratio_p99": p99 / b99,
                 "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
-                "block_p50_ns": our_blocks, "baseline_block_p50_ns": raw_blocks,
-                "paired_ratio_p50": paired,
+                "block_p50_ns": p50s(&our_blocks), "baseline_block_p50_ns": p50s(&raw_blocks),
+                "block_p99_ns": p99s(&our_blocks), "baseline_block_p99_ns": p99s(&raw_blocks),
+                "paired_ratio_p50": paired(&p50s(&our_blocks), &p50s(&raw_blocks)),
+                "paired_ratio_p99": paired(&p99s(&our_blocks), &p99s(&raw_blocks)),
                 "target_ratio_p50": 1.10, "target_ratio_p99": 1.20, "target_met": met,
             }),
         );
