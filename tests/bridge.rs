@@ -541,7 +541,8 @@ fn check_a_frozen_part_holds_up_only_calls_to_itself(pr: &str, po: &str) -> Resu
 #[test]
 fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() {
     let tmp = tempdir("bridge-oneway");
-    let (cfg, _) = two_hosts(&tmp, "two.toml", "", "");
+    // robot's bridge naps between rounds at once (`hot = "0s"`): slower, but all still works.
+    let (cfg, _) = two_hosts(&tmp, "two.toml", "hot = \"0s\"", "");
     // Without the setpoint edge everything crosses robot -> ops: robot's bridge dials and does
     // not listen, ops's listens and does not dial, so ops's listing can only come back over the
     // link robot dialled.
@@ -565,14 +566,25 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
         &[("supervisor", "ops", false), ("plant", "robot", true)],
     );
     let calls = check_admin_calls_both_ways(&pr, &po);
+    // The position crosses from the napping bridge and is fresh on ops.
+    let position = shown_edge(&po, "setpoints", "sensor_in")
+        .and_then(|e| e.into_iter().find(|x| x["name"] == "position"));
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
+    assert!(
+        position
+            .as_ref()
+            .is_some_and(|p| p["stale"] == false && p["value"].is_f64()),
+        "ops's supervisor input: {position:?}\n{out}"
+    );
     assert!(
         on_robot.is_ok(),
         "robot lists: {on_robot:?}\n{out}\n---\n{rout}"
     );
     assert!(on_ops.is_ok(), "ops lists: {on_ops:?}\n{out}\n---\n{rout}");
     assert!(calls.is_ok(), "admin calls: {calls:?}\n{out}\n---\n{rout}");
+    assert!(rout.contains("polling 0s after a frame"), "{rout}");
+    assert!(out.contains("polling 2ms after a frame"), "{out}");
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(rcode, Some(0), "{rout}");
     let _ = std::fs::remove_dir_all(&tmp);

@@ -184,6 +184,7 @@ pub fn run(
             stop: stop.clone(),
             listings: listings.clone(),
             relay: relay.clone(),
+            hot_ns: u64::try_from(plan.host.hot.as_nanos()).unwrap_or(u64::MAX),
             outgoing,
             incoming,
         };

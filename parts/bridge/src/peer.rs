@@ -7,7 +7,8 @@
 //! six polling threads (two ends, two per bridge) on the way, and on a machine with fewer
 //! cores than that each hop may wait for another poller's time slice. Both sockets are polled
 //! without blocking; after any traffic the thread stays hot (polls, yielding in between) for
-//! [`HOT_NS`], then falls back to short sleeps so an idle bridge does not burn a core.
+//! the host's `hot` time (2 ms unless the config says otherwise), then falls back to short
+//! sleeps so an idle bridge does not burn a core.
 //! (Blocking on the socket or an iceoryx2 event instead costs a thread wake-up per frame, tens of
 //! microseconds here, against sub-microsecond iceoryx2 hops.)
 
@@ -27,8 +28,6 @@ use crate::plan::Direction;
 use crate::relay::Relay;
 use crate::{LinkStats, REFRESH_NS};
 
-/// How long the thread keeps polling hot after the last frame in either direction.
-pub const HOT_NS: u64 = 2_000_000;
 const COLD_SLEEP: Duration = Duration::from_micros(100);
 /// The idle sleep of a link that carries no edge or blackboard either way: admin calls, which
 /// take tens of milliseconds end to end, do not need a 100 us reaction, and ten times fewer
@@ -72,6 +71,8 @@ pub struct PeerLink {
     pub listings: Arc<Listings>,
     /// Admin calls to and from the peer's host.
     pub relay: Arc<Relay>,
+    /// How long the thread keeps polling hot after the last frame in either direction (ns).
+    pub hot_ns: u64,
     /// What we send the peer, if anything.
     pub outgoing: Option<(Direction, Arc<LinkStats>, Dialled)>,
     /// What the peer sends us, if anything, and the links the listener accepted from it.
@@ -220,7 +221,7 @@ impl PeerLink {
             if traffic {
                 last_traffic = mono_ns();
             }
-            if mono_ns() - last_traffic < HOT_NS {
+            if mono_ns() - last_traffic < self.hot_ns {
                 std::thread::yield_now();
             } else {
                 std::thread::sleep(cold_sleep);

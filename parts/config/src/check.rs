@@ -271,6 +271,26 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
     let mut hosts = Vec::new();
     for h in raw {
         let v = h.value;
+        // Up to a second: longer only burns CPU, and a typo such as "2s" for "2ms" should not
+        // pass as a setting.
+        let hot = match v.hot.as_ref() {
+            None => Host::DEFAULT_HOT,
+            Some(s) => match duration_at(ck, h.src, s) {
+                Some(d) if d <= Duration::from_secs(1) => d,
+                Some(_) => {
+                    ck.invalid(
+                        h.src.loc(s.span().start),
+                        format!(
+                            "host '{}': hot = '{}' is over 1s (the bridge polls this long after a frame)",
+                            h.name,
+                            s.get_ref()
+                        ),
+                    );
+                    Host::DEFAULT_HOT
+                }
+                None => Host::DEFAULT_HOT,
+            },
+        };
         let at = |s: &Spanned<String>| h.src.loc(s.span().start);
         for a in [Some(&v.address), v.listen.as_ref()].into_iter().flatten() {
             if a.get_ref()
@@ -313,6 +333,7 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
             address: v.address.get_ref().clone(),
             listen: v.listen.as_ref().unwrap_or(&v.address).get_ref().clone(),
             tls,
+            hot,
         };
         if host.tls.is_none() && !host.listens_on_loopback() {
             ck.invalid(

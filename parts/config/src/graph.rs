@@ -44,6 +44,14 @@ pub struct Host {
     pub listen: String,
     /// Mutual-TLS files; `None` means plain TCP, which the checker allows on loopback only.
     pub tls: Option<HostTls>,
+    /// How long this host's bridge keeps polling a link (yielding between rounds) after its last
+    /// frame, before it naps between rounds: latency against CPU.
+    pub hot: std::time::Duration,
+}
+
+impl Host {
+    /// The bridge's polling time after a frame when the config gives none.
+    pub const DEFAULT_HOT: std::time::Duration = std::time::Duration::from_millis(2);
 }
 
 /// PEM files of one host for the bridge's mutual TLS, resolved against the config file's folder.

@@ -62,6 +62,9 @@ pub struct RawHost {
     pub cert: Option<Spanned<String>>,
     /// PEM file of this host's private key.
     pub key: Option<Spanned<String>>,
+    /// How long the bridge keeps polling after a link's last frame before it naps; `2ms` when
+    /// absent.
+    pub hot: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

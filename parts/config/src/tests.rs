@@ -343,3 +343,22 @@ fn by_name_from_a_group_uses_the_names_the_group_exposes() {
     let msg = errors(extra).to_string();
     assert!(msg.contains("sup.sensor_in.x"), "{msg}");
 }
+
+#[test]
+fn a_hosts_bridge_polling_time_is_read_bounded_and_defaults_to_2ms() {
+    let hosts = "[hosts.r]\naddress = \"127.0.0.1:7001\"\nhot = \"0s\"\n\
+                 [hosts.o]\naddress = \"127.0.0.1:7002\"\n";
+    let sys = load_str("t.toml", &format!("{BASE}{hosts}"), &registry()).expect("valid");
+    let hot = |n: &str| sys.hosts.iter().find(|h| h.name == n).map(|h| h.hot);
+    assert_eq!(hot("r"), Some(std::time::Duration::ZERO));
+    assert_eq!(hot("o"), Some(crate::Host::DEFAULT_HOT));
+    for (bad, says) in [("\"5s\"", "hot = '5s' is over 1s"), ("\"fast\"", "fast")] {
+        let extra = format!("[hosts.r]\naddress = \"127.0.0.1:7001\"\nhot = {bad}\n");
+        let msg = errors(&extra).to_string();
+        assert!(
+            msg.contains(&format!("t.toml:{}:", line_of(&extra, "hot ="))),
+            "{msg}"
+        );
+        assert!(msg.contains(says), "{msg}");
+    }
+}

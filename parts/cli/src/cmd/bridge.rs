@@ -104,10 +104,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "plain TCP (loopback)"
     };
     let listen = plan.host.listen.clone();
+    let hot = mca_config::format_duration(plan.host.hot);
     let report = mca_bridge::run(&plan, &prefix, stop, || {
         tracing::info!(
             pid = std::process::id(),
-            "bridge of host '{host}' running, listening on {listen}, {tls}, prefix '{prefix}'"
+            "bridge of host '{host}' running, listening on {listen}, {tls}, prefix '{prefix}', polling {hot} after a frame"
         );
     });
     // Run by hand, the bridge may be the last of its prefix (see `mca part`).

@@ -34,6 +34,10 @@ pub struct Args {
     /// Round trips discarded at the start of every block.
     #[arg(long, default_value_t = 500)]
     warmup: usize,
+    /// The hosts' `hot` setting (how long a bridge polls after a frame before it naps), to
+    /// see what a setting costs in latency; the config's default (2ms) when absent.
+    #[arg(long)]
+    hot: Option<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -90,16 +94,20 @@ fn free_port() -> anyhow::Result<u16> {
     Ok(TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
-fn config(width: usize, rounds: usize) -> anyhow::Result<String> {
+fn config(width: usize, rounds: usize, hot: Option<&str>) -> anyhow::Result<String> {
     let (pa, pb) = (free_port()?, free_port()?);
+    // Through toml's own quoting, so any text reaches the config checker as one value.
+    let hot = hot.map_or(String::new(), |h| {
+        format!("hot = {}\n", toml::Value::String(h.to_string()))
+    });
     Ok(format!(
         r#"[system]
 name = "bench-bridge"
 [hosts.a]
 address = "127.0.0.1:{pa}"
-[hosts.b]
+{hot}[hosts.b]
 address = "127.0.0.1:{pb}"
-[parts.ping]
+{hot}[parts.ping]
 host = "a"
 [parts.ping.threads.main]
 cycle = "input"
@@ -122,7 +130,7 @@ fn bridge_case(bytes: usize, a: &Args, rounds: usize) -> anyhow::Result<Vec<u64>
     let path = dir.join(format!("bridge-{bytes}.toml"));
     // No limit on the ping side: a round lost while the links come up must not leave the run
     // one short.
-    std::fs::write(&path, config(width, 0)?)?;
+    std::fs::write(&path, config(width, 0, a.hot.as_deref())?)?;
     let path_s = path.display().to_string();
     let registry = crate::registry::registry()?;
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -200,7 +208,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
                 "p99_ns": percentile(&ours, 0.99) as f64 / 2.0, "baseline_p99_ns": percentile(&raw, 0.99) as f64 / 2.0,
                 "throughput_mib_s": tp, "baseline_throughput_mib_s": btp, "ratio_throughput": tp / btp,
-                "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
+                "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks, "hot": a.hot,
                 "block_p50_ns": our_blocks, "baseline_block_p50_ns": raw_blocks,
                 "paired_ratio_p50": paired,
                 "target_ratio_p50": 1.10, "target_ratio_throughput": (bytes >= 65_536).then_some(0.80), "target_met": met,
