@@ -82,6 +82,9 @@ pub struct PeerLink {
 impl PeerLink {
     /// Runs until the stop flag is set. Port setup errors are returned at once through `ready`.
     pub fn run(mut self, ready: Sender<Result<(), String>>) {
+        // A nap is 100 us; with the default 50 us timer slack it would end up to half as late
+        // again, on every hop of a link that has cooled down.
+        mca_runtime::clock::set_low_timer_slack();
         let made = (|| {
             let node = self
                 .transport
