@@ -468,21 +468,17 @@ impl ThreadRunner {
             let [ci_own, _, si_own, so_own] = &mut b.edge;
             let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
             let si = input_of(b.direct_in[SI], si_own, &self.subs);
-            // A loan made at the last send is filled only if the module writes part of it.
-            let (so, so_previous) = match &mut b.loans[SO] {
-                Some(l) => l.out_parts(),
-                None => (so_own.as_mut_slice(), None),
+            let so = match &mut b.loans[SO] {
+                Some(l) => l.values_mut(),
+                None => so_own,
             };
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
-                sensor_out: EdgeOut::with_previous(so, so_previous),
+                sensor_out: EdgeOut::new(so),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
-            let (written, filled) = (io.sensor_out.written(), io.sensor_out.is_filled());
-            if filled && let Some(l) = &mut self.bufs[li].loans[SO] {
-                l.mark_filled();
-            }
+            let written = io.sensor_out.written();
             self.bufs[li].written[SO] = written;
             if self.outcome(li, r, "sense") {
                 self.bufs[li].stamp[SO] = due_ns;
@@ -511,21 +507,18 @@ impl ThreadRunner {
                 Some(l) => l.values(),
                 None => so_own,
             };
-            let (co, co_previous) = match co_loan {
-                Some(l) => l.out_parts(),
-                None => (co_own.as_mut_slice(), None),
+            let co = match co_loan {
+                Some(l) => l.values_mut(),
+                None => co_own,
             };
             let mut io = ControlIo {
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 sensor_out: so,
-                control_out: EdgeOut::with_previous(co, co_previous),
+                control_out: EdgeOut::new(co),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
-            let (written, filled) = (io.control_out.written(), io.control_out.is_filled());
-            if filled && let Some(l) = &mut self.bufs[li].loans[CO] {
-                l.mark_filled();
-            }
+            let written = io.control_out.written();
             self.bufs[li].written[CO] = written;
             if self.outcome(li, r, "control") {
                 self.bufs[li].stamp[CO] = due_ns;
