@@ -271,6 +271,7 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
     let mut hosts = Vec::new();
     for h in raw {
         let v = h.value;
+        let at = |s: &Spanned<String>| h.src.loc(s.span().start);
         // Up to a second: longer only burns CPU, and a typo such as "2s" for "2ms" should not
         // pass as a setting.
         let hot = match v.hot.as_ref() {
@@ -279,7 +280,7 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
                 Some(d) if d <= Duration::from_secs(1) => d,
                 Some(_) => {
                     ck.invalid(
-                        h.src.loc(s.span().start),
+                        at(s),
                         format!(
                             "host '{}': hot = '{}' is over 1s (the bridge polls this long after a frame)",
                             h.name,
@@ -291,7 +292,6 @@ fn check_hosts(ck: &mut Checker<'_>, raw: &[Named<'_, RawHost>]) -> Vec<Host> {
                 None => Host::DEFAULT_HOT,
             },
         };
-        let at = |s: &Spanned<String>| h.src.loc(s.span().start);
         for a in [Some(&v.address), v.listen.as_ref()].into_iter().flatten() {
             if a.get_ref()
                 .rsplit_once(':')

@@ -17,7 +17,7 @@ use anyhow::Context;
 use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
 
-use super::{clean_prefix, emit, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, paired, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -189,7 +189,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             our_blocks.push(half(&r_ours));
             ours.extend(r_ours);
         }
-        let paired = super::edge::paired(&our_blocks, &raw_blocks);
+        let paired = paired(&our_blocks, &raw_blocks);
         let rate = |v: &[u64]| {
             let secs = v.iter().sum::<u64>() as f64 / 1e9;
             (2 * bytes * v.len()) as f64 / secs / (1024.0 * 1024.0)

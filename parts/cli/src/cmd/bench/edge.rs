@@ -8,7 +8,7 @@ use std::time::Duration;
 use mca_runtime::stats::percentile;
 use mca_runtime::{Transport, rawbench};
 
-use super::{clean_prefix, emit, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
+use super::{clean_prefix, emit, paired, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -101,15 +101,6 @@ impl Block {
             p99: percentile(rtts, 0.99) as f64 / 2.0,
         }
     }
-}
-
-/// The median over block pairs of ours / baseline. A pair ran within a fraction of a second,
-/// mostly at one level of the guest, so this shows the framework's own share when the pooled
-/// figure falls between the levels of an uneven mix of blocks.
-pub(super) fn paired(ours: &[f64], baseline: &[f64]) -> Option<f64> {
-    let mut r: Vec<f64> = ours.iter().zip(baseline).map(|(o, b)| o / b).collect();
-    r.sort_by(f64::total_cmp);
-    r.get(r.len() / 2).copied()
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {

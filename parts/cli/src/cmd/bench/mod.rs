@@ -161,6 +161,15 @@ pub(crate) fn ping_rounds(
     Ok(rtts)
 }
 
+/// The median over block pairs of ours / baseline (`bench edge`, `bench bridge`). A pair ran
+/// within a fraction of a second, mostly at one level of the guest, so this shows our own share
+/// when the pooled figure falls between the levels of an uneven mix of blocks.
+pub(crate) fn paired(ours: &[f64], baseline: &[f64]) -> Option<f64> {
+    let mut r: Vec<f64> = ours.iter().zip(baseline).map(|(o, b)| o / b).collect();
+    r.sort_by(f64::total_cmp);
+    r.get(r.len() / 2).copied()
+}
+
 /// A unique prefix per benchmark run so concurrent runs never meet.
 pub(crate) fn unique_prefix(what: &str) -> String {
     format!("bench-{what}-{}", std::process::id())
