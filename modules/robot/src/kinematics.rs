@@ -44,7 +44,7 @@ impl Pose {
     /// Position and rotation error from `self` to `target`: (metres, radians).
     pub fn distance(&self, target: &Pose) -> (f64, f64) {
         let dp = (target.position - self.position).norm();
-        let dr = (target.rotation * self.rotation.inverse()).angle();
+        let dr = rotation_angle(&(target.rotation * self.rotation.inverse()));
         (dp, dr)
     }
 }
@@ -270,6 +270,14 @@ pub fn rotation_vector(r: &Rotation3<f64>) -> Vector3<f64> {
     v * (2.0 * n.atan2(w) / n)
 }
 
+/// The angle of a rotation, in [0, pi]. nalgebra's `Rotation3::angle` takes the arc cosine of
+/// the trace without clamping it, so for two poses equal within rounding (a move that keeps the
+/// current orientation) it can give NaN, and a NaN distance never shows progress: the skill
+/// engine then failed a reachable move as unreachable after its no-progress time.
+pub fn rotation_angle(r: &Rotation3<f64>) -> f64 {
+    rotation_vector(r).norm()
+}
+
 /// Scales a velocity vector uniformly so that no element exceeds its limit (keeps direction).
 pub fn scale_to_limit(dq: Joints, limit: &Joints) -> Joints {
     let mut s: f64 = 1.0;
@@ -358,6 +366,28 @@ mod tests {
                 prop_assert!(dq[i].abs() <= arm.dq_max[i] + 1e-9);
                 prop_assert!(dq[i].is_finite());
             }
+        }
+
+        /// A move that keeps the hand's orientation targets the very rotation the arm has:
+        /// its error must be a finite zero, or the no-progress watch cannot see the move
+        /// advance (a NaN compares false with everything).
+        #[test]
+        fn the_rotation_error_to_the_own_orientation_is_a_finite_zero(
+            q in proptest::collection::vec(-2.0f64..2.0, DOF),
+            angle in -3.1f64..3.1,
+        ) {
+            let arm = Arm::default();
+            let pose = arm.forward(&Joints::from_column_slice(&q));
+            let same = Pose { position: pose.position, rotation: pose.rotation };
+            let (dp, dr) = pose.distance(&same);
+            prop_assert!(dp == 0.0);
+            prop_assert!(dr.is_finite() && dr < 1e-6, "rotation error {dr}");
+            let turned = Pose {
+                position: pose.position,
+                rotation: pose.rotation * Rotation3::from_axis_angle(&Vector3::z_axis(), angle),
+            };
+            let (_, dr) = pose.distance(&turned);
+            prop_assert!((dr - angle.abs()).abs() < 1e-9, "{dr} for {angle}");
         }
     }
 }

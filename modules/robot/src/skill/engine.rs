@@ -150,7 +150,7 @@ impl Skill {
         };
         // A tilted pot is turned upright before it moves (thesis 3.4.1: put the pot back).
         if let Some(r) = self.start_rotation
-            && (r * st.tool.rotation.inverse()).angle() > 0.05
+            && crate::kinematics::rotation_angle(&(r * st.tool.rotation.inverse())) > 0.05
         {
             steps.push(Step::MoveTo(st.tool.position, Some(r)));
         }

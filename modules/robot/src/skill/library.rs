@@ -259,4 +259,48 @@ mod tests {
             assert_eq!(first_signal(exec, &st), None, "{exec:?} empty-handed");
         }
     }
+
+    /// A relative move keeps the hand's orientation as its target. From this posture (found by
+    /// the kinematics proptest) the rotation error to the hand's own orientation came out NaN,
+    /// so the move never counted as progressing and failed as unreachable after 1.5 s: the
+    /// cup fetch of the default demonstration failed that way now and then.
+    #[test]
+    fn a_move_that_keeps_the_orientation_finishes_from_any_posture() {
+        let arm = crate::kinematics::Arm::default();
+        let q = crate::kinematics::Joints::from_column_slice(&[
+            0.0,
+            1.974563036125082,
+            -1.8416023234885663,
+            0.8453466634178741,
+            1.4515927112036047,
+            -0.1404203443741339,
+            1.455961696483349,
+        ]);
+        let mut st = RobotState {
+            tool: arm.forward(&q),
+            ..RobotState::default()
+        };
+        let obj = SkillObject {
+            instance: 1,
+            exec: ExecObject::MoveRel,
+            params: [0.0, 0.0, 0.05],
+        };
+        let mut skill = build(obj, &st);
+        let mut out = crate::driver::Setpoints::default();
+        let dt = 0.001;
+        // A stand-in for the arm: the tool goes straight to the commanded position at 0.1 m/s
+        // and keeps its rotation bit for bit.
+        let signal = (0..3000).find_map(|_| {
+            let signal = skill.step(&st, dt, &mut out);
+            if let crate::driver::ArmCommand::Cartesian { pose, .. } = out.arm {
+                let d = pose.position - st.tool.position;
+                let step = d.norm().min(0.1 * dt);
+                if step > 0.0 {
+                    st.tool.position += d * (step / d.norm());
+                }
+            }
+            signal
+        });
+        assert_eq!(signal, Some(SignalKind::Done));
+    }
 }
