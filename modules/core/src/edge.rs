@@ -248,6 +248,8 @@ impl<'a> EdgeIn<'a> {
 pub struct EdgeOut<'a> {
     values: &'a mut [f64],
     written: bool,
+    /// The edge's values while `values` does not hold them yet (see [`EdgeOut::with_previous`]).
+    previous: Option<&'a [f64]>,
 }
 
 impl<'a> EdgeOut<'a> {
@@ -255,6 +257,35 @@ impl<'a> EdgeOut<'a> {
         EdgeOut {
             values,
             written: false,
+            previous: None,
+        }
+    }
+
+    /// An edge whose current values are `previous` while `values` is memory still to be filled
+    /// (a fresh zero-copy sample): `values` is filled from `previous` at the first write that
+    /// does not cover the whole edge, and never when the module overwrites all of it. So a
+    /// module that rewrites its whole output pays no copy of the old values, and one that
+    /// writes one element finds the others in place. With `None`, as [`EdgeOut::new`].
+    pub fn with_previous(values: &'a mut [f64], previous: Option<&'a [f64]>) -> EdgeOut<'a> {
+        EdgeOut {
+            values,
+            written: false,
+            previous,
+        }
+    }
+
+    /// True when `values` holds the edge's values (always, unless made
+    /// [`EdgeOut::with_previous`] and not written since).
+    pub fn is_filled(&self) -> bool {
+        self.previous.is_none()
+    }
+
+    /// Brings the previous values into `values` before a partial write.
+    #[inline]
+    fn fill(&mut self) {
+        if let Some(p) = self.previous.take() {
+            let n = p.len().min(self.values.len());
+            self.values[..n].copy_from_slice(&p[..n]);
         }
     }
 
@@ -267,6 +298,7 @@ impl<'a> EdgeOut<'a> {
     #[inline]
     pub fn set(&mut self, i: usize, v: f64) {
         debug_assert!(i < self.values.len(), "element {i} past edge width");
+        self.fill();
         self.written = true;
         if let Some(slot) = self.values.get_mut(i) {
             *slot = v;
@@ -276,12 +308,17 @@ impl<'a> EdgeOut<'a> {
     /// Current value of element `i` (what was last written).
     #[inline]
     pub fn get(&self, i: usize) -> f64 {
-        self.values.get(i).copied().unwrap_or(0.0)
+        self.previous
+            .unwrap_or(&*self.values)
+            .get(i)
+            .copied()
+            .unwrap_or(0.0)
     }
 
     /// All values, writable in place.
     #[inline]
     pub fn values_mut(&mut self) -> &mut [f64] {
+        self.fill();
         self.written = true;
         self.values
     }
@@ -290,10 +327,55 @@ impl<'a> EdgeOut<'a> {
     pub fn copy_from(&mut self, src: &[f64]) {
         self.written = true;
         let n = src.len().min(self.values.len());
+        if n < self.values.len() {
+            self.fill();
+        } else {
+            // Every element is overwritten: the previous values are not needed.
+            self.previous = None;
+        }
         self.values[..n].copy_from_slice(&src[..n]);
     }
 
     pub fn width(&self) -> usize {
         self.values.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_edge_with_previous_values_fills_only_for_a_partial_write() {
+        let previous = [1.0, 2.0, 3.0];
+        // Memory not yet filled: what a fresh sample may hold.
+        let mut fresh = [f64::NAN; 3];
+        let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        assert!(!e.is_filled());
+        assert_eq!(e.get(1), 2.0, "reads see the previous values");
+        e.set(1, 9.0);
+        assert!(e.is_filled() && e.written());
+        assert_eq!(fresh, [1.0, 9.0, 3.0]);
+
+        let mut fresh = [f64::NAN; 3];
+        let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        e.copy_from(&[7.0, 8.0, 9.0]);
+        assert!(e.is_filled());
+        assert_eq!(fresh, [7.0, 8.0, 9.0], "a whole write needs no fill");
+
+        let mut fresh = [f64::NAN; 3];
+        let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        e.copy_from(&[5.0]);
+        assert_eq!(fresh, [5.0, 2.0, 3.0], "a short copy keeps the rest");
+
+        let mut fresh = [f64::NAN; 3];
+        let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        e.values_mut()[2] = 4.0;
+        assert_eq!(fresh, [1.0, 2.0, 4.0]);
+
+        // Nothing written: still unfilled, the caller knows to fill before it sends.
+        let mut fresh = [f64::NAN; 3];
+        let e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        assert!(!e.is_filled() && !e.written());
     }
 }

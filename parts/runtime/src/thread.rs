@@ -468,17 +468,21 @@ impl ThreadRunner {
             let [ci_own, _, si_own, so_own] = &mut b.edge;
             let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
             let si = input_of(b.direct_in[SI], si_own, &self.subs);
-            let so = match &mut b.loans[SO] {
-                Some(l) => l.values_mut(),
-                None => so_own,
+            // A loan made at the last send is filled only if the module writes part of it.
+            let (so, so_previous) = match &mut b.loans[SO] {
+                Some(l) => l.out_parts(),
+                None => (so_own.as_mut_slice(), None),
             };
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
-                sensor_out: EdgeOut::new(so),
+                sensor_out: EdgeOut::with_previous(so, so_previous),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
-            let written = io.sensor_out.written();
+            let (written, filled) = (io.sensor_out.written(), io.sensor_out.is_filled());
+            if filled && let Some(l) = &mut self.bufs[li].loans[SO] {
+                l.mark_filled();
+            }
             self.bufs[li].written[SO] = written;
             if self.outcome(li, r, "sense") {
                 self.bufs[li].stamp[SO] = due_ns;
@@ -507,18 +511,21 @@ impl ThreadRunner {
                 Some(l) => l.values(),
                 None => so_own,
             };
-            let co = match co_loan {
-                Some(l) => l.values_mut(),
-                None => co_own,
+            let (co, co_previous) = match co_loan {
+                Some(l) => l.out_parts(),
+                None => (co_own.as_mut_slice(), None),
             };
             let mut io = ControlIo {
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 sensor_out: so,
-                control_out: EdgeOut::new(co),
+                control_out: EdgeOut::with_previous(co, co_previous),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
-            let written = io.control_out.written();
+            let (written, filled) = (io.control_out.written(), io.control_out.is_filled());
+            if filled && let Some(l) = &mut self.bufs[li].loans[CO] {
+                l.mark_filled();
+            }
             self.bufs[li].written[CO] = written;
             if self.outcome(li, r, "control") {
                 self.bufs[li].stamp[CO] = due_ns;

@@ -6,6 +6,9 @@
 //! never blocks the producer) and a history of one (a late joiner gets the current value).
 
 use core::fmt::Debug;
+use std::cell::Cell;
+use std::ptr::NonNull;
+use std::rc::Rc;
 
 use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
@@ -207,6 +210,7 @@ impl EdgeNode {
             name: name.to_string(),
             seq: 0,
             pid: u64::from(std::process::id()),
+            lent: Rc::new(Cell::new(false)),
         })
     }
 
@@ -229,6 +233,11 @@ impl EdgeNode {
     }
 }
 
+/// Edges up to this many elements (512 B) are filled right after each send; larger ones when the
+/// module first writes part of them (see [`Loan`]). Measured at 8 B (eager faster) and 4 KiB
+/// (lazy faster) only: where in between the two meet is a guess.
+const EAGER_FILL_MAX: usize = 64;
+
 /// Sends one output edge, either by copying values into a fresh sample ([`EdgePublisher::send`])
 /// or zero-copy: the module writes straight into a sample loaned ahead of the cycle
 /// ([`EdgePublisher::loan`], [`EdgePublisher::send_loan`]).
@@ -237,23 +246,103 @@ pub struct EdgePublisher {
     name: String,
     seq: u64,
     pid: u64,
+    /// Set while a loan from [`EdgePublisher::send_loan`] stands for the sample sent last (not
+    /// yet filled): this publisher must loan nothing else then, or the chunk those values are
+    /// in could be handed out and overwritten.
+    lent: Rc<Cell<bool>>,
 }
 
 /// A loaned sample of an output edge, holding the edge's current values: edge values persist
 /// across cycles, so a module that writes one element must find the others in place.
+///
+/// A loan made right after a send of a wide edge (over [`EAGER_FILL_MAX`] elements) is not
+/// filled yet: until it is, the edge's values are those of the sample just sent (`previous`),
+/// and the fill happens at the module's first partial write ([`EdgeOut::with_previous`](mca_core::EdgeOut::with_previous)), before the
+/// loan is sent, or never, when the module overwrites the whole edge. The copy right after
+/// each send, which a whole-edge writer did not need, cost its peer time: its writes pulled
+/// 4 KiB of cache lines away from the core that was just then reading the edge.
 pub struct Loan {
     sample: SampleMut<ipc::Service, [f64], EdgeHeader>,
+    /// Where the edge's values are while the sample is not filled: the payload of the sample
+    /// this publisher sent last, its length, and the publisher's flag that it must not loan
+    /// until then.
+    previous: Option<Pending>,
+}
+
+/// The values an unfilled [`Loan`] stands for; lets its publisher loan again when it goes
+/// (filled, or the loan dropped).
+struct Pending {
+    ptr: NonNull<f64>,
+    len: usize,
+    lent: Rc<Cell<bool>>,
+}
+
+impl Pending {
+    fn values(&self) -> &[f64] {
+        // SAFETY: `Pending` is made only by `EdgePublisher::send_loan`, for the payload of the
+        // chunk it just sent, `len` initialised f64 in this publisher's data segment, which
+        // stays mapped while the publisher (and so this loan) lives. Subscribers map it
+        // read-only; only this publisher writes chunks, and only chunks it has loaned, and it
+        // loans nothing while `lent` is set, i.e. while this lives. So nobody writes it.
+        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr().cast_const(), self.len) }
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        self.lent.set(false);
+    }
 }
 
 impl Loan {
+    fn filled(sample: SampleMut<ipc::Service, [f64], EdgeHeader>) -> Loan {
+        Loan {
+            sample,
+            previous: None,
+        }
+    }
+
+    /// The edge's values.
     #[inline]
     pub fn values(&self) -> &[f64] {
-        self.sample.payload()
+        match &self.previous {
+            Some(p) => p.values(),
+            None => self.sample.payload(),
+        }
+    }
+
+    /// The edge's values, writable in place (filled first).
+    #[inline]
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        self.fill();
+        self.sample.payload_mut()
+    }
+
+    /// The sample's memory and, while it is not filled, the values it stands for: what
+    /// [`EdgeOut::with_previous`](mca_core::EdgeOut::with_previous) takes. Call
+    /// [`Loan::mark_filled`] when the module filled it.
+    #[inline]
+    pub fn out_parts(&mut self) -> (&mut [f64], Option<&[f64]>) {
+        // The chunk `previous` points into is not the one `payload_mut` gives (`send_loan`
+        // makes no `Pending` when it gets the same chunk back), so the two do not overlap.
+        let previous = self.previous.as_ref().map(Pending::values);
+        (self.sample.payload_mut(), previous)
+    }
+
+    /// The module filled the sample (wrote it whole, or through a partial write).
+    #[inline]
+    pub fn mark_filled(&mut self) {
+        self.previous = None;
     }
 
     #[inline]
-    pub fn values_mut(&mut self) -> &mut [f64] {
-        self.sample.payload_mut()
+    fn fill(&mut self) {
+        if let Some(p) = self.previous.take() {
+            let old = p.values();
+            let dst = self.sample.payload_mut();
+            let n = dst.len().min(old.len());
+            dst[..n].copy_from_slice(&old[..n]);
+        }
     }
 }
 
@@ -268,6 +357,17 @@ impl EdgePublisher {
             flags,
             pid: self.pid,
         }
+    }
+
+    /// Refuses a loan while an unfilled loan of [`EdgePublisher::send_loan`] stands for the
+    /// sample sent last (see [`Loan`]).
+    fn check_not_lent(&self) -> Result<(), TransportError> {
+        if self.lent.get() {
+            return Err(self.send_error(
+                "a loan from send_loan is not filled yet: send it, or write it whole, first",
+            ));
+        }
+        Ok(())
     }
 
     fn send_error(&self, e: impl Debug) -> TransportError {
@@ -291,6 +391,7 @@ impl EdgePublisher {
         stamp_ns: u64,
         flags: u64,
     ) -> Result<(), TransportError> {
+        self.check_not_lent()?;
         let mut sample = self
             .publisher
             .loan_slice_uninit(values.len())
@@ -317,6 +418,7 @@ impl EdgePublisher {
             });
         }
         let n = bytes.len() / 8;
+        self.check_not_lent()?;
         let mut sample = self
             .publisher
             .loan_slice_uninit(n)
@@ -344,24 +446,25 @@ impl EdgePublisher {
     /// cycle, off the path from input to output. `None` when no chunk is free: the caller then
     /// writes its own buffer and uses [`EdgePublisher::send`].
     pub fn loan(&mut self, current: &[f64]) -> Option<Loan> {
+        self.check_not_lent().ok()?;
         let s = self.publisher.loan_slice_uninit(current.len()).ok()?;
-        Some(Loan {
-            sample: s.write_from_slice(current),
-        })
+        Some(Loan::filled(s.write_from_slice(current)))
     }
 
-    /// Sends a loaned sample, then loans the next one and fills it with the values just sent,
-    /// so nothing is copied between the module's write and the consumer's read. When no next
-    /// sample can be loaned, the values go to `keep` instead and `None` comes back: the caller's
-    /// buffer holds the edge's values again.
+    /// Sends a loaned sample (filled first, if the module did not), then loans the next one,
+    /// which stands for the values just sent until it is filled (see [`Loan`]), so nothing is
+    /// copied between the module's write and the consumer's read. When no next sample can be
+    /// loaned, the values go to `keep` instead and `None` comes back: the caller's buffer
+    /// holds the edge's values again.
     #[inline]
     pub fn send_loan(
         &mut self,
-        loan: Loan,
+        mut loan: Loan,
         stamp_ns: u64,
         flags: u64,
         keep: &mut [f64],
     ) -> Result<Option<Loan>, TransportError> {
+        loan.fill();
         let mut sample = loan.sample;
         *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         let sent_ptr = sample.payload().as_ptr();
@@ -370,16 +473,36 @@ impl EdgePublisher {
         // SAFETY: the chunk just handed over lies in this publisher's data segment, which stays
         // mapped while the publisher lives. Subscribers map it read-only, and only this
         // publisher writes chunks, and only chunks it has loaned; it loans nothing until the
-        // copy below is done (a loan does not touch payload memory, and a loan of the very
-        // same chunk is recognised and not copied onto itself). So these are the values just
-        // sent, and nobody writes them while they are read.
+        // next loan is filled (a loan does not touch payload memory). So these are the values
+        // just sent, and nobody writes them while they are read.
         let old = unsafe { std::slice::from_raw_parts(sent_ptr, len) };
         let next = match self.publisher.loan_slice_uninit(len) {
             // SAFETY: the same chunk, its payload still the `len` initialised f64 just sent.
-            Ok(s) if s.payload().as_ptr().cast::<f64>() == sent_ptr => unsafe {
-                Some(s.assume_init())
-            },
-            Ok(s) => Some(s.write_from_slice(old)),
+            Ok(s) if s.payload().as_ptr().cast::<f64>() == sent_ptr => {
+                Some(Loan::filled(unsafe { s.assume_init() }))
+            }
+            // A small edge is filled at once: the copy is a few cache lines, and it leaves them
+            // in this core's cache for the module's write (at 8 B, filling later measured
+            // slower: the first write of the cycle then fetched the line from the other core).
+            Ok(s) if len <= EAGER_FILL_MAX => Some(Loan::filled(s.write_from_slice(old))),
+            // SAFETY: a chunk of the mapped data segment, whose every byte holds a value (zero
+            // from its creation, or an earlier sample's f64), and any bit pattern is an f64.
+            // Its values are not read before it is filled from `previous`: `Loan::values`
+            // gives `previous` until then.
+            Ok(s) => {
+                let previous = NonNull::new(sent_ptr.cast_mut()).map(|ptr| {
+                    self.lent.set(true);
+                    Pending {
+                        ptr,
+                        len,
+                        lent: self.lent.clone(),
+                    }
+                });
+                Some(Loan {
+                    sample: unsafe { s.assume_init() },
+                    previous,
+                })
+            }
             Err(_) => {
                 let n = keep.len().min(len);
                 keep[..n].copy_from_slice(&old[..n]);
@@ -388,23 +511,25 @@ impl EdgePublisher {
         };
         if let Err(e) = sent {
             // Not sent: the values stay the edge's, in the caller's buffer.
-            if let Some(n) = &next {
-                let n_len = keep.len().min(len);
-                keep[..n_len].copy_from_slice(&n.payload()[..n_len]);
+            let n = keep.len().min(len);
+            keep[..n].copy_from_slice(&old[..n]);
+            if let Some(mut n) = next {
+                n.mark_filled();
             }
             return Err(e);
         }
-        Ok(next.map(|sample| Loan { sample }))
+        Ok(next)
     }
 
     /// Loans a zeroed sample of `len` elements, for values that arrive piece by piece (a
     /// bridge reading a frame from its socket straight into shared memory).
     pub fn loan_zeroed(&mut self, len: usize) -> Result<Loan, TransportError> {
+        self.check_not_lent()?;
         let s = self
             .publisher
             .loan_slice(len)
             .map_err(|e| self.send_error(e))?;
-        Ok(Loan { sample: s })
+        Ok(Loan::filled(s))
     }
 
     /// Sends a loaned sample as it is (no next loan, unlike [`EdgePublisher::send_loan`]), then
@@ -416,6 +541,8 @@ impl EdgePublisher {
         flags: u64,
         keep: &mut [f64],
     ) -> Result<(), TransportError> {
+        let mut loan = loan;
+        loan.fill();
         let mut sample = loan.sample;
         *sample.user_header_mut() = self.next_header(stamp_ns, flags);
         let sent_ptr = sample.payload().as_ptr();
@@ -577,4 +704,102 @@ fn process_exists(pid: u64) -> bool {
     // SAFETY: signal 0 only checks that the process exists.
     let r = unsafe { libc::kill(pid, 0) };
     r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+}
+
+#[cfg(test)]
+mod tests {
+    use mca_core::EdgeOut;
+
+    use super::*;
+
+    /// The newest values on `sub` once a sample arrived.
+    fn received(sub: &mut EdgeSubscriber) -> Vec<f64> {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        while std::time::Instant::now() < until {
+            if sub.poll().expect("receive") {
+                let v = sub.values().map(<[f64]>::to_vec).unwrap_or_default();
+                sub.release();
+                return v;
+            }
+            std::thread::yield_now();
+        }
+        Vec::new()
+    }
+
+    #[test]
+    fn a_loan_after_a_send_stands_for_the_values_sent_until_it_is_filled() {
+        let prefix = format!("mca-ut-lazy-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let node = t.node("lazy-test").expect("node");
+        // Wider than EAGER_FILL_MAX: filled lazily.
+        let w = EAGER_FILL_MAX + 36;
+        let mut p = node.publisher("lazy", w).expect("publisher");
+        let mut sub = node.subscriber("lazy").expect("subscriber");
+        let _ = p.publisher.update_connections();
+        let mut keep = vec![0.0; w];
+        let start: Vec<f64> = (0..w).map(|i| i as f64).collect();
+        let first = p.loan(&start).expect("a loan");
+        let mut l = p
+            .send_loan(first, 1, 0, &mut keep)
+            .expect("sent")
+            .expect("next");
+        assert_eq!(received(&mut sub), start);
+        assert_eq!(l.values(), start, "the next loan reads as the values sent");
+
+        // One element written: the others are found in place, on the wire too.
+        let (dst, previous) = l.out_parts();
+        assert!(previous.is_some(), "a wide edge is not filled at the send");
+        let mut e = EdgeOut::with_previous(dst, previous);
+        e.set(1, 0.5);
+        assert!(e.is_filled());
+        l.mark_filled();
+        let mut l = p
+            .send_loan(l, 2, 0, &mut keep)
+            .expect("sent")
+            .expect("next");
+        let mut want = start.clone();
+        want[1] = 0.5;
+        assert_eq!(received(&mut sub), want);
+
+        // While that loan is not filled, the publisher loans nothing else.
+        assert!(p.send(&start, 3).is_err());
+        assert!(p.loan(&start).is_none());
+
+        // Written whole: nothing to fill.
+        let whole: Vec<f64> = (0..w).map(|i| -(i as f64)).collect();
+        let (dst, previous) = l.out_parts();
+        let mut e = EdgeOut::with_previous(dst, previous);
+        e.copy_from(&whole);
+        assert!(e.is_filled());
+        l.mark_filled();
+        let l = p
+            .send_loan(l, 3, 0, &mut keep)
+            .expect("sent")
+            .expect("next");
+        assert_eq!(received(&mut sub), whole);
+
+        // Not written at all (a heartbeat): sent as the values it stands for.
+        let l = p
+            .send_loan(l, 4, 0, &mut keep)
+            .expect("sent")
+            .expect("next");
+        assert_eq!(received(&mut sub), whole);
+        assert_eq!(l.values(), whole);
+        drop(l);
+        // Filled or dropped, the publisher loans again.
+        assert!(p.send(&start, 5).is_ok());
+        assert_eq!(received(&mut sub), start);
+
+        // A small edge is filled at the send already.
+        let mut q = node.publisher("small", 3).expect("publisher");
+        let first = q.loan(&[1.0, 2.0, 3.0]).expect("a loan");
+        let mut l = q
+            .send_loan(first, 1, 0, &mut keep)
+            .expect("sent")
+            .expect("next");
+        assert!(l.out_parts().1.is_none());
+        assert_eq!(l.values(), [1.0, 2.0, 3.0]);
+        drop((l, q, sub, p, node));
+        t.remove_idle_leftovers();
+    }
 }
