@@ -283,6 +283,15 @@ impl<'a> EdgeOut<'a> {
     /// Brings the previous values into `values` before a partial write.
     #[inline]
     fn fill(&mut self) {
+        // Checked on every write: a narrow edge (always filled) pays one test, no store.
+        if self.previous.is_some() {
+            self.fill_now();
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn fill_now(&mut self) {
         if let Some(p) = self.previous.take() {
             let n = p.len().min(self.values.len());
             self.values[..n].copy_from_slice(&p[..n]);

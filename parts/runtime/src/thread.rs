@@ -473,13 +473,14 @@ impl ThreadRunner {
                 Some(l) => l.out_parts(),
                 None => (so_own.as_mut_slice(), None),
             };
+            let lazy = so_previous.is_some();
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_out: EdgeOut::with_previous(so, so_previous),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
-            let (written, filled) = (io.sensor_out.written(), io.sensor_out.is_filled());
+            let (written, filled) = (io.sensor_out.written(), lazy && io.sensor_out.is_filled());
             if filled && let Some(l) = &mut self.bufs[li].loans[SO] {
                 l.mark_filled();
             }
@@ -515,6 +516,7 @@ impl ThreadRunner {
                 Some(l) => l.out_parts(),
                 None => (co_own.as_mut_slice(), None),
             };
+            let lazy = co_previous.is_some();
             let mut io = ControlIo {
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
@@ -522,7 +524,7 @@ impl ThreadRunner {
                 control_out: EdgeOut::with_previous(co, co_previous),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
-            let (written, filled) = (io.control_out.written(), io.control_out.is_filled());
+            let (written, filled) = (io.control_out.written(), lazy && io.control_out.is_filled());
             if filled && let Some(l) = &mut self.bufs[li].loans[CO] {
                 l.mark_filled();
             }

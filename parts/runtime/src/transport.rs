@@ -337,6 +337,14 @@ impl Loan {
 
     #[inline]
     fn fill(&mut self) {
+        if self.previous.is_some() {
+            self.fill_now();
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn fill_now(&mut self) {
         if let Some(p) = self.previous.take() {
             let old = p.values();
             let dst = self.sample.payload_mut();
