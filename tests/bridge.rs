@@ -566,15 +566,26 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
         &[("supervisor", "ops", false), ("plant", "robot", true)],
     );
     let calls = check_admin_calls_both_ways(&pr, &po);
-    // The position crosses from the napping bridge and is fresh on ops.
-    let position = shown_edge(&po, "setpoints", "sensor_in")
-        .and_then(|e| e.into_iter().find(|x| x["name"] == "position"));
+    // The position crosses from the napping bridge and is fresh on ops. One look can catch it
+    // stale on a loaded machine (the whole suite in parallel: a 10 ms gap in the 1 kHz stream
+    // is enough), so a few looks are allowed; a link that does not carry it stays stale.
+    let fresh = |p: &Option<serde_json::Value>| {
+        p.as_ref()
+            .is_some_and(|p| p["stale"] == false && p["value"].is_f64())
+    };
+    let mut position = None;
+    for _ in 0..10 {
+        position = shown_edge(&po, "setpoints", "sensor_in")
+            .and_then(|e| e.into_iter().find(|x| x["name"] == "position"));
+        if fresh(&position) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
     let (code, out) = ops.finish(Duration::from_secs(60));
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(
-        position
-            .as_ref()
-            .is_some_and(|p| p["stale"] == false && p["value"].is_f64()),
+        fresh(&position),
         "ops's supervisor input: {position:?}\n{out}"
     );
     assert!(
