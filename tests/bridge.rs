@@ -555,8 +555,10 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
     );
     std::fs::write(&cfg, text.replace(setpoint, "")).expect("write config");
     let (pr, po) = (prefix("brow-robot"), prefix("brow-ops"));
-    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "15"]);
-    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "14"]);
+    // Stopped by signal once checked: on a loaded machine the checks alone can take longer
+    // than a short --duration, and a look after the stop finds no parts.
+    let robot = Launch::start(&cfg, &pr, &["--host", "robot", "--duration", "120"]);
+    let ops = Launch::start(&cfg, &po, &["--host", "ops", "--duration", "120"]);
     let on_robot = wait_listed(
         &pr,
         &[("plant", "robot", false), ("supervisor", "ops", true)],
@@ -567,8 +569,8 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
     );
     let calls = check_admin_calls_both_ways(&pr, &po);
     // The position crosses from the napping bridge and is fresh on ops. One look can catch it
-    // stale on a loaded machine (the whole suite in parallel: a 10 ms gap in the 1 kHz stream
-    // is enough), so a few looks are allowed; a link that does not carry it stays stale.
+    // stale on a loaded machine (a 10 ms gap in the 1 kHz stream is enough), so a few looks
+    // are allowed; a link that does not carry it keeps it stale.
     let fresh = |p: &Option<serde_json::Value>| {
         p.as_ref()
             .is_some_and(|p| p["stale"] == false && p["value"].is_f64())
@@ -582,7 +584,9 @@ fn a_host_that_only_sends_lists_and_reaches_the_parts_of_the_host_it_sends_to() 
         }
         std::thread::sleep(Duration::from_millis(300));
     }
+    kill(ops.child.id() as i32, libc::SIGTERM);
     let (code, out) = ops.finish(Duration::from_secs(60));
+    kill(robot.child.id() as i32, libc::SIGTERM);
     let (rcode, rout) = robot.finish(Duration::from_secs(60));
     assert!(
         fresh(&position),
