@@ -280,9 +280,10 @@ impl<'a> EdgeOut<'a> {
         self.previous.is_none()
     }
 
-    /// Brings the previous values into `values` before a partial write.
+    /// Brings the previous values into `values` now, as the first partial write would; the
+    /// runtime fills a loan nobody wrote this way before it sends it.
     #[inline]
-    fn fill(&mut self) {
+    pub fn fill(&mut self) {
         // Checked on every write: a narrow edge (always filled) pays one test, no store.
         if self.previous.is_some() {
             self.fill_now();

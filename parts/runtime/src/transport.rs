@@ -345,12 +345,9 @@ impl Loan {
     #[cold]
     #[inline(never)]
     fn fill_now(&mut self) {
-        if let Some(p) = self.previous.take() {
-            let old = p.values();
-            let dst = self.sample.payload_mut();
-            let n = dst.len().min(old.len());
-            dst[..n].copy_from_slice(&old[..n]);
-        }
+        let (dst, previous) = self.out_parts();
+        mca_core::EdgeOut::with_previous(dst, previous).fill();
+        self.mark_filled();
     }
 }
 
@@ -521,9 +518,6 @@ impl EdgePublisher {
             // Not sent: the values stay the edge's, in the caller's buffer.
             let n = keep.len().min(len);
             keep[..n].copy_from_slice(&old[..n]);
-            if let Some(mut n) = next {
-                n.mark_filled();
-            }
             return Err(e);
         }
         Ok(next)
@@ -544,12 +538,11 @@ impl EdgePublisher {
     /// copies the values sent into `keep`: after the send, off the path to the consumer.
     pub fn send_loaned(
         &mut self,
-        loan: Loan,
+        mut loan: Loan,
         stamp_ns: u64,
         flags: u64,
         keep: &mut [f64],
     ) -> Result<(), TransportError> {
-        let mut loan = loan;
         loan.fill();
         let mut sample = loan.sample;
         *sample.user_header_mut() = self.next_header(stamp_ns, flags);
