@@ -379,11 +379,33 @@ fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
 #[test]
 fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
     let (pid, lines) = bench_json(&[
-        "edge", "--json", "--rounds", "300", "--blocks", "3", "--warmup", "20",
+        "edge",
+        "--json",
+        "--rounds",
+        "300",
+        "--blocks",
+        "3",
+        "--warmup",
+        "20",
+        "--settle-ms",
+        "20",
     ]);
     let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
     assert_eq!(cases, ["8B", "4KiB"]);
+    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
     for l in &lines {
+        assert_eq!(l["settle_ms"].as_u64(), Some(20), "{l}");
+        // By default ping and echo run on two CPUs of their own (both sides alike) where there
+        // are two.
+        let pin: Vec<u64> = l["pin"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_u64()).collect())
+            .unwrap_or_default();
+        if cpus >= 2 {
+            assert!(pin.len() == 2 && pin[0] != pin[1], "pin in {l}");
+        } else {
+            assert!(l["pin"].is_null(), "pin in {l}");
+        }
         assert_eq!(
             (l["samples"].as_u64(), l["baseline_samples"].as_u64()),
             (Some(300), Some(300)),
@@ -443,6 +465,21 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
     for width in [1, 512] {
         let prefix = format!("bench-edge{width}-{pid}");
         assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));
+    }
+}
+
+/// A `--pin` that is neither two CPU numbers nor a keyword is refused before anything starts.
+#[test]
+fn bench_edge_refuses_a_pin_that_is_not_two_cpus() {
+    for bad in ["3", "0,x", "auto,1"] {
+        let out = mca()
+            .args(["bench", "edge", "--pin", bad])
+            .output()
+            .expect("mca bench");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--pin"), "{bad}: {err}");
+        assert!(out.stdout.is_empty(), "{bad}: nothing measured");
     }
 }
 

@@ -103,10 +103,12 @@ pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), Tr
     Ok(())
 }
 
-/// Measures `rounds` round trips (after `warmup`), in ns. Gives up after `timeout`.
+/// Measures `rounds` round trips, in ns, after discarding those of the first `settle` since the
+/// first answer and then `warmup` more. Gives up after `timeout`.
 pub fn raw_ping(
     t: &Transport,
     width: usize,
+    settle: Duration,
     warmup: usize,
     rounds: usize,
     timeout: Duration,
@@ -122,6 +124,8 @@ pub fn raw_ping(
     let started = Instant::now();
     let mut rtts = Vec::with_capacity(rounds);
     let mut seq = 0u64;
+    let mut settled_at: Option<Instant> = None;
+    let mut warm = 0usize;
     while rtts.len() < rounds {
         if started.elapsed() > timeout {
             return Err(err(
@@ -144,8 +148,11 @@ pub fn raw_ping(
             match subscriber.receive() {
                 Ok(Some(r)) if r.payload().first().copied() == Some(seq as f64) => {
                     let ns = t0.elapsed().as_nanos() as u64;
-                    if seq as usize > warmup {
+                    let settled = *settled_at.get_or_insert_with(|| Instant::now() + settle);
+                    if warm >= warmup {
                         rtts.push(ns);
+                    } else if Instant::now() >= settled {
+                        warm += 1;
                     }
                     break;
                 }

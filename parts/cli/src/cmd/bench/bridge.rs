@@ -157,7 +157,15 @@ fn bridged_rounds(
     let _bridge_b = spawn_peer(&["bridge", path_s, "--host", "b", "--prefix", pb])?;
     let _bridge_a = spawn_peer(&["bridge", path_s, "--host", "a", "--prefix", pa])?;
     let want = rounds + a.warmup;
-    let mut rtts = ping_rounds(sys, registry, pa, want, Duration::from_secs(180), "bridged")?;
+    let mut rtts = ping_rounds(
+        sys,
+        registry,
+        pa,
+        Duration::ZERO,
+        want,
+        Duration::from_secs(180),
+        "bridged",
+    )?;
     rtts.truncate(want);
     Ok(rtts.split_off(a.warmup))
 }

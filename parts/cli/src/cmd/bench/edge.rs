@@ -22,9 +22,54 @@ pub struct Args {
     /// fresh peer processes, so a change in machine load between blocks hits both alike.
     #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u16).range(1..))]
     blocks: u16,
-    /// Round trips discarded at the start of every block.
+    /// Milliseconds after the first answer of every block whose round trips are discarded
+    /// (startup of the peers), before the warmup.
+    #[arg(long, default_value_t = 100)]
+    settle_ms: u64,
+    /// Round trips discarded at the start of every block, after the settle time.
     #[arg(long, default_value_t = 500)]
     warmup: usize,
+    /// CPUs of the ping and the echo thread, both sides alike: `PING,ECHO`, `auto` (the first
+    /// two CPUs this process may use, unpinned if fewer) or `none`.
+    #[arg(long, default_value = "auto", value_parser = parse_pin)]
+    pin: Pin,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Pin {
+    Auto,
+    None,
+    Cpus(usize, usize),
+}
+
+fn parse_pin(s: &str) -> Result<Pin, String> {
+    match s {
+        "auto" => Ok(Pin::Auto),
+        "none" => Ok(Pin::None),
+        _ => {
+            let (a, b) = s
+                .split_once(',')
+                .ok_or("expected PING,ECHO (two CPU numbers), auto or none")?;
+            let n = |v: &str| v.trim().parse::<usize>().map_err(|e| format!("{v:?}: {e}"));
+            Ok(Pin::Cpus(n(a)?, n(b)?))
+        }
+    }
+}
+
+impl Pin {
+    fn resolve(self) -> anyhow::Result<Option<(usize, usize)>> {
+        Ok(match self {
+            Pin::None => None,
+            Pin::Cpus(a, b) => Some((a, b)),
+            Pin::Auto => {
+                let cpus = mca_runtime::clock::allowed_cpus().map_err(|e| anyhow::anyhow!(e))?;
+                match cpus[..] {
+                    [a, b, ..] => Some((a, b)),
+                    _ => None,
+                }
+            }
+        })
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -33,42 +78,93 @@ pub struct PeerArgs {
     prefix: String,
     #[arg(long)]
     width: usize,
+    #[arg(long)]
+    cpu: Option<usize>,
 }
 
 /// Runs the raw echo until SIGTERM.
 pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
     let stop = rawbench::stop_flag();
     signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    if let Some(c) = a.cpu {
+        mca_runtime::clock::pin_to_cpu(c).map_err(|e| anyhow::anyhow!("pin to cpu {c}: {e}"))?;
+    }
     let t = Transport::new(&a.prefix)?;
     rawbench::raw_echo(&t, a.width, &stop)?;
     Ok(ExitCode::SUCCESS)
 }
 
-fn config(width: usize, rounds: usize) -> String {
-    let parts = r#"[system]
-name = "bench-edge"
-[parts.ping.threads.main]
-cycle = "input"
-[parts.echo.threads.main]
-cycle = "input"
-"#;
-    parts.to_string() + &ping_echo_toml(width, rounds)
+fn config(width: usize, rounds: usize, pin: Option<(usize, usize)>) -> String {
+    let (ping_cpu, echo_cpu) = match pin {
+        Some((p, e)) => (format!("cpu = {p}\n"), format!("cpu = {e}\n")),
+        None => (String::new(), String::new()),
+    };
+    format!(
+        "[system]\nname = \"bench-edge\"\n[parts.ping.threads.main]\ncycle = \"input\"\n{ping_cpu}\
+         [parts.echo.threads.main]\ncycle = \"input\"\n{echo_cpu}"
+    ) + &ping_echo_toml(width, rounds)
 }
 
-fn raw_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow::Result<Vec<u64>> {
+fn raw_case(
+    width: usize,
+    a: &Args,
+    pin: Option<(usize, usize)>,
+    rounds: usize,
+    prefix: &str,
+) -> anyhow::Result<Vec<u64>> {
     let w = width.to_string();
-    let _peer = spawn_peer(&["bench", "raw-echo", "--prefix", prefix, "--width", &w])?;
+    let mut args = vec!["bench", "raw-echo", "--prefix", prefix, "--width", &w];
+    let echo_cpu = pin.map(|(_, e)| e.to_string());
+    if let Some(c) = &echo_cpu {
+        args.extend(["--cpu", c]);
+    }
+    let _peer = spawn_peer(&args)?;
     let t = Transport::new(prefix)?;
-    let rtts = rawbench::raw_ping(&t, width, a.warmup, rounds, Duration::from_secs(120))?;
+    let _pinned = match pin {
+        Some((p, _)) => Some(PinnedHere::to(p)?),
+        None => None,
+    };
+    let rtts = rawbench::raw_ping(
+        &t,
+        width,
+        Duration::from_millis(a.settle_ms),
+        a.warmup,
+        rounds,
+        Duration::from_secs(120),
+    )?;
     Ok(rtts)
 }
 
-fn framework_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow::Result<Vec<u64>> {
+/// This thread pinned to one CPU until dropped, when it gets its former CPUs back.
+struct PinnedHere(Vec<usize>);
+
+impl PinnedHere {
+    fn to(cpu: usize) -> anyhow::Result<PinnedHere> {
+        use mca_runtime::clock::{allowed_cpus, pin_to_cpu};
+        let old = allowed_cpus().map_err(|e| anyhow::anyhow!("the allowed CPUs: {e}"))?;
+        pin_to_cpu(cpu).map_err(|e| anyhow::anyhow!("pinning to cpu {cpu}: {e}"))?;
+        Ok(PinnedHere(old))
+    }
+}
+
+impl Drop for PinnedHere {
+    fn drop(&mut self) {
+        let _ = mca_runtime::clock::set_allowed_cpus(&self.0);
+    }
+}
+
+fn framework_case(
+    width: usize,
+    a: &Args,
+    pin: Option<(usize, usize)>,
+    rounds: usize,
+    prefix: &str,
+) -> anyhow::Result<Vec<u64>> {
     let dir = std::env::temp_dir().join(format!("mca-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("edge-{width}.toml"));
     // No limit on the ping side: a lost first round must not leave the run one short.
-    std::fs::write(&path, config(width, 0))?;
+    std::fs::write(&path, config(width, 0, pin))?;
     let registry = crate::registry::registry()?;
     let sys = mca_config::load(&path, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let path_s = path.display().to_string();
@@ -77,6 +173,7 @@ fn framework_case(width: usize, a: &Args, rounds: usize, prefix: &str) -> anyhow
         sys,
         registry,
         prefix,
+        Duration::from_millis(a.settle_ms),
         rounds + a.warmup,
         Duration::from_secs(120),
         "framework",
@@ -105,6 +202,7 @@ impl Block {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
+    let pin = a.pin.resolve()?;
     for (case, width) in [("8B", 1usize), ("4KiB", 512usize)] {
         let prefix = unique_prefix(&format!("edge{width}"));
         // Alternate baseline and framework block by block, each block with fresh processes
@@ -124,9 +222,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             let (mut r_raw, mut r_ours) = (Vec::new(), Vec::new());
             for raw_side in [i % 2 == 0, i % 2 != 0] {
                 let r = if raw_side {
-                    raw_case(width, &a, per_block, &prefix).map(|v| r_raw = v)
+                    raw_case(width, &a, pin, per_block, &prefix).map(|v| r_raw = v)
                 } else {
-                    framework_case(width, &a, per_block, &prefix).map(|v| r_ours = v)
+                    framework_case(width, &a, pin, per_block, &prefix).map(|v| r_ours = v)
                 };
                 if r.is_err() {
                     clean_prefix(&prefix);
@@ -155,6 +253,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 "p50_ns": p50, "baseline_p50_ns": b50, "ratio_p50": p50 / b50,
                 "p99_ns": p99, "baseline_p99_ns": b99, "ratio_p99": p99 / b99,
                 "samples": ours.len(), "baseline_samples": raw.len(), "blocks": blocks,
+                "pin": pin.map(|(p, e)| [p, e]), "settle_ms": a.settle_ms,
                 "block_p50_ns": p50s(&our_blocks), "baseline_block_p50_ns": p50s(&raw_blocks),
                 "block_p99_ns": p99s(&our_blocks), "baseline_block_p99_ns": p99s(&raw_blocks),
                 "paired_ratio_p50": paired(&p50s(&our_blocks), &p50s(&raw_blocks)),

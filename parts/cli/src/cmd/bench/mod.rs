@@ -125,12 +125,13 @@ pub(crate) fn clean_prefix(prefix: &str) {
 }
 
 /// Runs part `ping` of `sys` in this process under `prefix` until its `bench.ping` has measured
-/// `want` round trips or `timeout` has passed, then stops it. Returns the round trips in order
-/// (the last poll may bring a few more than `want`); fewer than `want` is an error naming `what`.
+/// `want` round trips after the first `settle` since its first answer, or `timeout` has passed,
+/// then stops it. Returns the round trips in order (the last poll may bring a few more than `want`); fewer than `want` is an error naming `what`.
 pub(crate) fn ping_rounds(
     sys: mca_config::System,
     registry: mca_core::Registry,
     prefix: &str,
+    settle: std::time::Duration,
     want: usize,
     timeout: std::time::Duration,
     what: &str,
@@ -149,9 +150,20 @@ pub(crate) fn ping_rounds(
         std::thread::spawn(move || mca_runtime::run_part(&sys, "ping", &registry, &opts, |_| {}));
     let started = std::time::Instant::now();
     let mut rtts = Vec::new();
+    let mut settled_at: Option<std::time::Instant> = None;
     while rtts.len() < want && started.elapsed() < timeout {
         std::thread::sleep(std::time::Duration::from_millis(20));
-        rtts.extend(mca_demo_modules::ping_stats().rtt_ns);
+        let got = mca_demo_modules::ping_stats().rtt_ns;
+        // Round trips of the first `settle` after the first answer are discarded whole
+        // batches at a time (the ping module hands them over every 20 ms).
+        let at = match settled_at {
+            Some(at) => at,
+            None if got.is_empty() => continue,
+            None => *settled_at.insert(std::time::Instant::now() + settle),
+        };
+        if settle.is_zero() || std::time::Instant::now() > at {
+            rtts.extend(got);
+        }
     }
     stop.store(true, Ordering::SeqCst);
     let _ = runner.join();
