@@ -70,7 +70,8 @@ struct StepState {
     entered: bool,
     target: Option<Pose>,
     elapsed: f64,
-    best: f64,
+    /// The smallest distance to the target so far (none before the first look).
+    best: Option<f64>,
     since_best: f64,
 }
 
@@ -389,11 +390,9 @@ impl Skill {
     }
 
     fn watch_progress(&mut self, distance: f64, dt: f64, min_gain: f64) -> Progress {
-        if self.step.since_best == 0.0 && self.step.best == 0.0 {
-            self.step.best = distance;
-        }
-        if distance < self.step.best - min_gain {
-            self.step.best = distance;
+        let best = *self.step.best.get_or_insert(distance);
+        if distance < best - min_gain {
+            self.step.best = Some(distance);
             self.step.since_best = 0.0;
         } else {
             self.step.since_best += dt;
