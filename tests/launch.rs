@@ -1,7 +1,7 @@
 //! The framework core as a user sees it: `mca launch` of a three-part system, rates, values
 //! crossing parts, stale inputs when a part dies, restarts, ordered stop and clean shared memory.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crate::util::{Launch, bench_json, kill, mca, prefix, root, shm_files, tempdir};
 
@@ -117,6 +117,60 @@ fn killed_part_makes_consumer_inputs_stale_while_others_run() {
     assert!(cycles_of(&out, "supervisor") >= 25, "{out}");
     assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
     let _ = std::fs::remove_dir_all(tmp);
+}
+
+/// A launcher killed outright (SIGKILL: no chance to stop anything) still takes its parts
+/// down: the kernel sends each SIGTERM, and they stop as on Ctrl-C, leaving no shared memory.
+/// Before, they ran on unsupervised, and a second launch met them on the same prefix.
+#[test]
+fn parts_stop_when_their_launcher_is_killed() {
+    let p = prefix("orphan");
+    let run = Launch::start(
+        &root().join("config/demo.toml").display().to_string(),
+        &p,
+        &["--duration", "120"],
+    );
+    let pids: Vec<i32> = ["plant", "controller", "supervisor"]
+        .iter()
+        .map(|part| run.pid_of(part))
+        .collect();
+    assert!(
+        run.wait_for("t=  1s setpoint", Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        run.text()
+    );
+    assert!(pids.iter().all(|&pid| alive(pid)), "{}", run.text());
+    kill(run.child.id() as i32, libc::SIGKILL);
+    let until = Instant::now() + Duration::from_secs(20);
+    while pids.iter().any(|&pid| alive(pid)) && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let left: Vec<i32> = pids.iter().copied().filter(|&pid| alive(pid)).collect();
+    for &pid in &left {
+        kill(pid, libc::SIGKILL);
+    }
+    assert!(
+        left.is_empty(),
+        "parts still running after their launcher died: {left:?}"
+    );
+    // The last part to leave removes the prefix's files; it may still be at it.
+    let until = Instant::now() + Duration::from_secs(10);
+    while !shm_files(&p).is_empty() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+/// A process that exists and has not ended (a zombie, not yet reaped by whoever adopted it,
+/// has ended).
+fn alive(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+        // The state follows the command name in parentheses, which may itself hold spaces.
+        s.rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X")
+    })
 }
 
 #[test]

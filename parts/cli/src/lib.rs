@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+mod child;
 mod cmd;
 mod demo;
 mod registry;

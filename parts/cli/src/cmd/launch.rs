@@ -553,15 +553,16 @@ fn supervise(m: &mut Managed, config: &str, prefix: &str, sets: &[String], trans
 
 fn spawn(part: &str, args: &[&str]) -> std::io::Result<Child> {
     let exe = std::env::current_exe()?;
-    let mut child = Command::new(exe)
-        .args(args)
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         // Own process group: a terminal's Ctrl-C reaches only the launcher, which then stops
         // the parts in order instead of all at once.
-        .process_group(0)
-        .spawn()?;
+        .process_group(0);
+    // A launcher killed outright takes its parts down with it (spawned from its main loop).
+    let mut child = crate::child::stop_with_parent(&mut cmd).spawn()?;
     if let Some(out) = child.stdout.take() {
         forward(part, out);
     }

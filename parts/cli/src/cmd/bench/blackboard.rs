@@ -85,11 +85,10 @@ fn run_once(size: usize, writes: u64, prefix: &str, dir: &Path) -> anyhow::Resul
         "--out".into(),
         out.display().to_string(),
     ];
+    let mut cmd = Command::new(exe);
+    cmd.args(&args).stdin(Stdio::null()).stdout(Stdio::null());
     let mut peer = Peer(
-        Command::new(exe)
-            .args(&args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
+        crate::child::stop_with_parent(&mut cmd)
             .spawn()
             .context("starting the reader process")?,
     );

@@ -83,11 +83,12 @@ impl Drop for Peer {
 pub(crate) fn spawn_peer(args: &[&str]) -> anyhow::Result<Peer> {
     use anyhow::Context;
     let exe = std::env::current_exe()?;
-    let child = std::process::Command::new(exe)
-        .args(args)
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(args)
         .env("MCA_LOG", "error")
         .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null());
+    let child = crate::child::stop_with_parent(&mut cmd)
         .spawn()
         .context("starting a benchmark peer")?;
     Ok(Peer(child))
