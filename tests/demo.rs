@@ -96,6 +96,37 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
 }
 
 #[test]
+fn a_demonstration_cut_short_by_duration_is_reported_and_is_no_failure() {
+    let p = prefix("democut");
+    let out_dir = tempdir("demo-cut");
+    let script = root().join("tests/data/demo-short.toml");
+    let out = mca()
+        .args(["launch", "--prefix", &p, "--script"])
+        .arg(&script)
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--duration", "4"])
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let s = summary(&out_dir);
+    // No part failed and no step failed: the run stopped cleanly, as asked.
+    assert!(out.status.success(), "{text}\n{s:#}");
+    assert_eq!(s["passed"], false, "not every step ran: {s:#}");
+    assert!(s["failed_step"].is_null(), "{s:#}");
+    let cut = s["interrupted"].as_str().unwrap_or_default();
+    assert!(cut.ends_with("--duration 4 s ran out"), "{s:#}");
+    assert!(
+        s["steps_done"].as_u64() < s["steps_total"].as_u64(),
+        "{s:#}"
+    );
+    assert!(text.contains("cut short: "), "{text}");
+    assert!(!text.contains("FAILED"), "{text}");
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(shm_files(&p).is_empty(), "left behind: {:?}", shm_files(&p));
+}
+
+#[test]
 fn a_bad_script_names_file_and_line_and_starts_nothing() {
     let dir = tempdir("demo-bad");
     let bad = dir.join("bad.toml");

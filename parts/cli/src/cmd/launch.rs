@@ -311,9 +311,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         std::thread::sleep(Duration::from_millis(20));
     }
 
+    // Why the run ends, for a demonstration it cuts short (checked before `stop` is set here).
+    let cut_by = if stop.load(Ordering::Relaxed) {
+        Some("stopped by Ctrl-C or SIGTERM".to_string())
+    } else if let (Some(d), Some(secs)) = (deadline, args.duration)
+        && Instant::now() >= d
+    {
+        Some(format!("--duration {secs} s ran out"))
+    } else {
+        None
+    };
     // The demonstration gathers its figures while the parts still run: let it finish first.
     stop.store(true, Ordering::Relaxed);
-    let outcome = driver_thread.and_then(|t| t.join().ok()).flatten();
+    let mut outcome = driver_thread.and_then(|t| t.join().ok()).flatten();
+    if let Some(o) = &mut outcome
+        && let Some(i) = &mut o.interrupted
+    {
+        i.push_str(": ");
+        i.push_str(cut_by.as_deref().unwrap_or("the launch ended"));
+    }
 
     // Stop upper parts first (the reverse of the config order), so lower parts see their
     // commands go stale and reach their safe state while still running.
@@ -343,7 +359,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let mut demo_failed = false;
     if let (Some(o), Some(folder)) = (&outcome, &folder) {
-        demo_failed = !o.all_passed();
+        demo_failed = o.failed();
         finish_demo(o, folder, record_file.as_deref(), &part_lines);
     }
     Ok(if failures > 0 || demo_failed {
@@ -412,6 +428,11 @@ fn spawn_driver(
             done.store(true, Ordering::Relaxed);
             match result {
                 Ok(o) => Some(o),
+                // Stopped while it waited for the parts: cut short before the first step.
+                Err(_) if stop.load(Ordering::Relaxed) => Some(crate::demo::Outcome {
+                    interrupted: Some("before the first step".into()),
+                    ..Default::default()
+                }),
                 Err(e) => {
                     emit(&format!("[launch] demonstration failed: {e:#}"), true);
                     Some(crate::demo::Outcome {

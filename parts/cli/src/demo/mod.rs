@@ -40,6 +40,9 @@ pub struct Outcome {
     pub steps_done: usize,
     pub steps_total: usize,
     pub failed_step: Option<String>,
+    /// The step the run stopped at when the launcher stopped it (`--duration`, Ctrl-C): cut
+    /// short, which is not a failure; the launcher appends why.
+    pub interrupted: Option<String>,
     pub checks: Vec<CheckResult>,
     pub counters: BTreeMap<String, f64>,
     pub events: BTreeMap<String, u64>,
@@ -49,8 +52,14 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Every step ran and every check passed.
     pub fn all_passed(&self) -> bool {
-        self.failed_step.is_none() && self.checks.iter().all(|c| c.passed)
+        self.interrupted.is_none() && !self.failed()
+    }
+
+    /// A step or a check failed (a run cut short by the launcher did not fail).
+    pub fn failed(&self) -> bool {
+        self.failed_step.is_some() || self.checks.iter().any(|c| !c.passed)
     }
 }
 
@@ -206,12 +215,22 @@ impl<'a> Director<'a> {
         self.show(&format!("demonstration: {}", script.demo.title));
         for (k, step) in script.steps.iter().enumerate() {
             if self.stop.load(Ordering::Relaxed) {
-                outcome.failed_step =
-                    Some(format!("step {} not reached: stopped by the user", k + 1));
+                outcome.interrupted = Some(format!("step {}/{total} not reached", k + 1));
                 break;
             }
             match self.step(step) {
                 Ok(()) => outcome.steps_done = k + 1,
+                // The launcher stopped the run while this step waited: cut short, not failed.
+                Err(_) if self.stop.load(Ordering::Relaxed) => {
+                    let msg = format!("step {}/{total} (line {}) not finished", k + 1, step.line);
+                    self.show(&format!(
+                        "  stopped during step {}/{total} (line {})",
+                        k + 1,
+                        step.line
+                    ));
+                    outcome.interrupted = Some(msg);
+                    break;
+                }
                 Err(e) => {
                     let msg = format!("step {}/{total} (line {}) failed: {e}", k + 1, step.line);
                     self.show(&format!("  FAILED {msg}"));
@@ -388,6 +407,9 @@ pub fn summary_text(o: &Outcome, folder: &Path, part_lines: &[String]) -> String
     if let Some(f) = &o.failed_step {
         line(format!("  {f}"));
     }
+    if let Some(i) = &o.interrupted {
+        line(format!("  cut short: {i}"));
+    }
     for c in &o.checks {
         line(format!(
             "  [{}] {} — {}",
@@ -443,6 +465,7 @@ pub fn summary_json(o: &Outcome, folder: &Path) -> Value {
         "steps_done": o.steps_done,
         "steps_total": o.steps_total,
         "failed_step": o.failed_step,
+        "interrupted": o.interrupted,
         "passed": o.all_passed(),
         "checks": o.checks.iter().map(|c| json!({"name": c.name, "passed": c.passed, "detail": c.detail})).collect::<Vec<_>>(),
         "counters": o.counters,
