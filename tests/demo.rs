@@ -10,22 +10,33 @@ fn summary(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("summary.json is JSON")
 }
 
+/// Plays the shortened script on the default system under `prefix`, for at most `duration`
+/// seconds, with its run folder in `out_dir`: the launcher's status, its terminal output and
+/// the summary it wrote.
+fn play_short_demo(
+    prefix: &str,
+    out_dir: &std::path::Path,
+    duration: &str,
+) -> (std::process::ExitStatus, String, serde_json::Value) {
+    let script = root().join("tests/data/demo-short.toml");
+    let out = mca()
+        .args(["launch", "--prefix", prefix, "--script"])
+        .arg(&script)
+        .arg("--out")
+        .arg(out_dir)
+        .args(["--duration", duration])
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    (out.status, text, summary(out_dir))
+}
+
 #[test]
 fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
     let p = prefix("demo");
     let out_dir = tempdir("demo-run");
-    let script = root().join("tests/data/demo-short.toml");
-    let out = mca()
-        .args(["launch", "--prefix", &p, "--script"])
-        .arg(&script)
-        .arg("--out")
-        .arg(&out_dir)
-        .args(["--duration", "240"])
-        .output()
-        .expect("runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let s = summary(&out_dir);
-    assert!(out.status.success(), "{text}\n{s:#}");
+    let (status, text, s) = play_short_demo(&p, &out_dir, "240");
+    assert!(status.success(), "{text}\n{s:#}");
     assert_eq!(s["passed"], true, "{s:#}");
     assert_eq!(s["steps_done"], s["steps_total"], "{s:#}");
     let checks = s["checks"].as_array().expect("checks");
@@ -99,19 +110,9 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
 fn a_demonstration_cut_short_by_duration_is_reported_and_is_no_failure() {
     let p = prefix("democut");
     let out_dir = tempdir("demo-cut");
-    let script = root().join("tests/data/demo-short.toml");
-    let out = mca()
-        .args(["launch", "--prefix", &p, "--script"])
-        .arg(&script)
-        .arg("--out")
-        .arg(&out_dir)
-        .args(["--duration", "4"])
-        .output()
-        .expect("runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let s = summary(&out_dir);
+    let (status, text, s) = play_short_demo(&p, &out_dir, "4");
     // No part failed and no step failed: the run stopped cleanly, as asked.
-    assert!(out.status.success(), "{text}\n{s:#}");
+    assert!(status.success(), "{text}\n{s:#}");
     assert_eq!(s["passed"], false, "not every step ran: {s:#}");
     assert!(s["failed_step"].is_null(), "{s:#}");
     let cut = s["interrupted"].as_str().unwrap_or_default();

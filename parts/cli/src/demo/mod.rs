@@ -222,13 +222,9 @@ impl<'a> Director<'a> {
                 Ok(()) => outcome.steps_done = k + 1,
                 // The launcher stopped the run while this step waited: cut short, not failed.
                 Err(_) if self.stop.load(Ordering::Relaxed) => {
-                    let msg = format!("step {}/{total} (line {}) not finished", k + 1, step.line);
-                    self.show(&format!(
-                        "  stopped during step {}/{total} (line {})",
-                        k + 1,
-                        step.line
-                    ));
-                    outcome.interrupted = Some(msg);
+                    let at = format!("step {}/{total} (line {})", k + 1, step.line);
+                    self.show(&format!("  stopped during {at}"));
+                    outcome.interrupted = Some(format!("{at} not finished"));
                     break;
                 }
                 Err(e) => {
