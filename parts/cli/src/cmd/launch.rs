@@ -430,6 +430,8 @@ fn spawn_driver(
                 Ok(o) => Some(o),
                 // Stopped while it waited for the parts: cut short before the first step.
                 Err(_) if stop.load(Ordering::Relaxed) => Some(crate::demo::Outcome {
+                    title: script.demo.title.clone(),
+                    steps_total: script.steps.len(),
                     interrupted: Some("before the first step".into()),
                     ..Default::default()
                 }),
@@ -618,11 +620,19 @@ fn stop_part(m: &mut Managed) {
     loop {
         match child.try_wait() {
             Ok(Some(status)) => {
-                if !status.success() {
+                use std::os::unix::process::ExitStatusExt;
+                if status.success() {
+                    say(&format!("part {} stopped", m.part.name));
+                } else if status.signal() == Some(libc::SIGTERM) {
+                    // Still starting, it had no handler yet: the SIGTERM sent here ended it, as
+                    // asked. What it left in shared memory goes with the dead-node cleanup.
+                    say(&format!(
+                        "part {} stopped by SIGTERM before its start was done",
+                        m.part.name
+                    ));
+                } else {
                     m.failures += 1;
                     say(&format!("part {} stopped with {status}", m.part.name));
-                } else {
-                    say(&format!("part {} stopped", m.part.name));
                 }
                 return;
             }
