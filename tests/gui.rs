@@ -357,7 +357,18 @@ fn proactive_layout_live_slider_and_stop() {
     wait_until("a running task", Duration::from_secs(60), || {
         admin_value(&p, "planner.sensor_out.state") == Some(2.0)
     });
-    let gui = GuiProc::start("config/gui/proactive.toml", &p, &[]);
+    // The shipped layout plus a button that commands a task through the dialog manager.
+    let layout_file = dir.join("proactive-gui.toml");
+    let shipped = std::fs::read_to_string(root().join("config/gui/proactive.toml"))
+        .expect("shipped layout read");
+    std::fs::write(
+        &layout_file,
+        format!(
+            "{shipped}\n[[widget]]\nkind = \"button\"\ntitle = \"Fetch the cup\"\nmodule = \"dialog\"\ntext = \"get the cup\"\n"
+        ),
+    )
+    .expect("layout written");
+    let gui = GuiProc::start(&layout_file.display().to_string(), &p, &[]);
     let layout = bound_layout(&gui);
     let names: Vec<&str> = layout["signals"]
         .as_array()
@@ -409,11 +420,26 @@ fn proactive_layout_live_slider_and_stop() {
             return;
         }
     };
-    let aborted_before = admin_value(&p, "planner.sensor_out.aborted").unwrap_or(f64::NAN);
+    // The stop must meet a running task whatever the machine's speed: proactive suggestions
+    // (0.4-9 s tasks with gaps) are switched off, and the page itself commands a task that
+    // runs for seconds, waits until it shows the task running and only then presses Stop.
+    let set = mca()
+        .args(["admin", "set", "proactive.enabled", "false", "--prefix", &p])
+        .output()
+        .expect("mca admin set runs");
+    assert!(
+        set.status.success(),
+        "{}",
+        String::from_utf8_lossy(&set.stderr)
+    );
+    // Idle, asking the user or calling the operator: a command then starts at once.
     wait_until(
-        "a running task before the stop",
-        Duration::from_secs(60),
-        || admin_value(&p, "planner.sensor_out.state") == Some(2.0),
+        "the planner to be free for a command",
+        Duration::from_secs(30),
+        || {
+            admin_value(&p, "planner.sensor_out.state")
+                .is_some_and(|s| [0.0, 4.0, 5.0].contains(&s))
+        },
     );
     let (shot, shot_dir) = screenshot("gui-proactive.png");
     let v = drive(
@@ -422,6 +448,10 @@ fn proactive_layout_live_slider_and_stop() {
         &[
             "--slider",
             "intention.rate=0.37",
+            "--click",
+            "Fetch the cup",
+            "--await",
+            "planner.sensor_out.state=2",
             "--click",
             "Stop",
             "--screenshot",
@@ -458,23 +488,29 @@ fn proactive_layout_live_slider_and_stop() {
             .is_some_and(|r| r.starts_with("Stopping.")),
         "{v}"
     );
+    let started = run
+        .wait_for("task fetch_cup started (instance ", Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("the page's command did not start:\n{}", run.text()));
+    let instance: String = started
+        .split("task fetch_cup started (instance ")
+        .nth(1)
+        .unwrap_or("")
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
     assert!(
         run.wait_for("stop from the dlg MMI", Duration::from_secs(10))
             .is_some(),
         "{}",
         run.text()
     );
-    wait_until(
-        "the planner to count the abort",
-        Duration::from_secs(10),
-        || admin_value(&p, "planner.sensor_out.aborted").is_some_and(|a| a > aborted_before),
-    );
+    let aborted = format!("task fetch_cup aborted (instance {instance})");
     assert!(
-        run.wait_for(" aborted (instance ", Duration::from_secs(10))
-            .is_some(),
-        "{}",
+        run.wait_for(&aborted, Duration::from_secs(10)).is_some(),
+        "no '{aborted}':\n{}",
         run.text()
     );
+    assert!(admin_value(&p, "planner.sensor_out.aborted") >= Some(1.0));
     assert!(PathBuf::from(&shot).exists());
     if let Some(d) = shot_dir {
         let _ = std::fs::remove_dir_all(d);

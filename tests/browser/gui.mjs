@@ -2,8 +2,9 @@
 // and prints one JSON object of what it saw; tests/gui.rs starts the system and the GUI, runs
 // this script and checks the result against `mca admin`.
 //
-//   node tests/browser/gui.mjs URL [--wait MS] [--slider MODULE.PARAM=VALUE] [--click TITLE] [--after MS]
-//                              [--screenshot FILE [--settle MS]]
+//   node tests/browser/gui.mjs URL [--wait MS] [--after MS] [--screenshot FILE [--settle MS]]
+//                              then, in the order given, any of: --slider MODULE.PARAM=VALUE,
+//                              --click TITLE, --await SIGNAL=VALUE (until the page shows it)
 import { chromium } from 'playwright-core';
 import { mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -47,22 +48,33 @@ try {
   out.first = await snap();
   await page.waitForTimeout(Number(opt('--wait') || 1500));
   out.second = await snap();
-  const slider = opt('--slider');
-  if (slider) {
-    const [param, value] = slider.split('=');
-    const index = await page.evaluate((p) => window.mcaGui.layout.widgets.findIndex((w) => w.kind === 'slider' && w.param === p), param);
-    if (index < 0) throw new Error(`no slider for ${param}`);
-    const card = page.locator(`section[data-index="${index}"]`);
-    await card.locator('input[type=range]').evaluate((el, v) => { el.value = v; el.dispatchEvent(new Event('input')); el.dispatchEvent(new Event('change')); }, value);
-    await card.locator('.reply').filter({ hasNotText: '…' }).filter({ hasText: /\S/ }).waitFor({ timeout: 10000 });
-    out.slider = { param, value, reply: await card.locator('.reply').textContent() };
-  }
-  const click = opt('--click');
-  if (click) {
-    const card = page.locator('section[data-kind=button]').filter({ has: page.getByRole('button', { name: click }) });
-    await card.getByRole('button', { name: click }).click();
-    await card.locator('.reply').filter({ hasNotText: '…' }).filter({ hasText: /\S/ }).waitFor({ timeout: 10000 });
-    out.click = { button: click, reply: await card.locator('.reply').textContent() };
+  // The controls act in the order they are given, so a test can start a task, wait for the
+  // page to show it running and only then press Stop.
+  out.clicks = [];
+  out.awaited = [];
+  for (let i = 0; i < rest.length - 1; i++) {
+    const [flag, arg] = [rest[i], rest[i + 1]];
+    if (flag === '--slider') {
+      const [param, value] = arg.split('=');
+      const index = await page.evaluate((p) => window.mcaGui.layout.widgets.findIndex((w) => w.kind === 'slider' && w.param === p), param);
+      if (index < 0) throw new Error(`no slider for ${param}`);
+      const card = page.locator(`section[data-index="${index}"]`);
+      await card.locator('input[type=range]').evaluate((el, v) => { el.value = v; el.dispatchEvent(new Event('input')); el.dispatchEvent(new Event('change')); }, value);
+      await card.locator('.reply').filter({ hasNotText: '…' }).filter({ hasText: /\S/ }).waitFor({ timeout: 10000 });
+      out.slider = { param, value, reply: await card.locator('.reply').textContent() };
+    } else if (flag === '--click') {
+      const card = page.locator('section[data-kind=button]').filter({ has: page.getByRole('button', { name: arg, exact: true }) });
+      await card.getByRole('button', { name: arg, exact: true }).click();
+      await card.locator('.reply').filter({ hasNotText: '…' }).filter({ hasText: /\S/ }).waitFor({ timeout: 10000 });
+      out.click = { button: arg, reply: await card.locator('.reply').textContent() };
+      out.clicks.push(out.click);
+    } else if (flag === '--await') {
+      const [name, value] = arg.split('=');
+      const index = await page.evaluate((n) => window.mcaGui.layout.signals.findIndex((s) => s.name === n), name);
+      if (index < 0) throw new Error(`no signal ${name} in the layout`);
+      await page.waitForFunction(([k, v]) => window.mcaGui.last && window.mcaGui.last.v[k] === v, [index, Number(value)], { timeout: 30000 });
+      out.awaited.push({ name, value: Number(value), frames: await page.evaluate(() => window.mcaGui.frames) });
+    }
   }
   // After the controls acted: what the page shows then.
   await page.waitForTimeout(Number(opt('--after') || 0));
