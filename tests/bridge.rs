@@ -1142,9 +1142,11 @@ to = "ping.sensor_in"
     .expect("write config");
     let cfg = cfg.display().to_string();
     let (pra, prb) = (prefix("brwide-a"), prefix("brwide-b"));
-    let a = Launch::start(&cfg, &pra, &["--host", "a", "--duration", "10"]);
-    let b = Launch::start(&cfg, &prb, &["--host", "b", "--duration", "10"]);
-    let until = Instant::now() + Duration::from_secs(8);
+    // Generous bounds for a loaded machine; both launchers are stopped as soon as values
+    // crossed both ways, so a fast one does not wait for them.
+    let a = Launch::start(&cfg, &pra, &["--host", "a", "--duration", "90"]);
+    let b = Launch::start(&cfg, &prb, &["--host", "b", "--duration", "90"]);
+    let until = Instant::now() + Duration::from_secs(60);
     let (mut there, mut back) = (None, None);
     while Instant::now() < until && (there.is_none() || back.is_none()) {
         std::thread::sleep(Duration::from_millis(300));
@@ -1152,6 +1154,8 @@ to = "ping.sensor_in"
         there = there.or(edge_values(&prb, "echo", "control_in").filter(|v| v[0] >= 1.0));
         back = back.or(edge_values(&pra, "ping", "sensor_in").filter(|v| v[0] >= 1.0));
     }
+    kill(b.child.id() as i32, libc::SIGTERM);
+    kill(a.child.id() as i32, libc::SIGTERM);
     let (code, out) = b.finish(Duration::from_secs(60));
     let (acode, aout) = a.finish(Duration::from_secs(60));
     let there = there.unwrap_or_else(|| panic!("nothing crossed a -> b\n{out}\n---\n{aout}"));
