@@ -122,24 +122,13 @@ fn say_stop_to_the_running_robot_demo() {
         &p,
         &["--duration", "30"],
     );
-    // Wait until the mission is under way.
+    // Wait until the mission is under way, then stop at once: the first move lasts ~1.8 s, and
+    // a stop in the 0.5 s gap between two tasks would find nothing to abort.
     let started = run.wait_for(
         "task move_tcp started (instance",
         std::time::Duration::from_secs(40),
     );
     assert!(started.is_some(), "mission did not start:\n{}", run.text());
-    // The skill objects of the running tasks came through the `skills` blackboard.
-    let bb = mca()
-        .args(["admin", "bb", "show", "skills", "--json", "--prefix", &p])
-        .output()
-        .expect("mca admin runs");
-    let bb: serde_json::Value = serde_json::from_slice(&bb.stdout).expect("bb json");
-    assert!(bb[0]["version"].as_u64().is_some_and(|v| v >= 1), "{bb}");
-    assert_eq!(
-        (bb[0]["writers"].as_u64(), bb[0]["readers"].as_u64()),
-        (Some(1), Some(1)),
-        "{bb}"
-    );
     let out = mca()
         .args(["say", "stop", "--prefix", &p])
         .output()
@@ -156,6 +145,18 @@ fn say_stop_to_the_running_robot_demo() {
         halted.is_some(),
         "stop did not abort the running task:\n{}",
         run.text()
+    );
+    // The skill objects of the tasks came through the `skills` blackboard.
+    let bb = mca()
+        .args(["admin", "bb", "show", "skills", "--json", "--prefix", &p])
+        .output()
+        .expect("mca admin runs");
+    let bb: serde_json::Value = serde_json::from_slice(&bb.stdout).expect("bb json");
+    assert!(bb[0]["version"].as_u64().is_some_and(|v| v >= 1), "{bb}");
+    assert_eq!(
+        (bb[0]["writers"].as_u64(), bb[0]["readers"].as_u64()),
+        (Some(1), Some(1)),
+        "{bb}"
     );
     // An unknown module is refused with the reason.
     let out = mca()
