@@ -651,3 +651,76 @@ fn stop_part(m: &mut Managed) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn managed(child: Child) -> Managed {
+        Managed {
+            part: Part {
+                name: "p".into(),
+                description: String::new(),
+                host: None,
+                restart: RestartPolicy::Never,
+                max_restarts: 0,
+                backoff: Duration::from_millis(100),
+                threads: Vec::new(),
+                loc: mca_config::Loc {
+                    file: Arc::new(PathBuf::from("test.toml")),
+                    line: 1,
+                    column: 1,
+                },
+            },
+            bridge_host: None,
+            child: Some(child),
+            restarts: 0,
+            failures: 0,
+            next_start: None,
+            backoff: Duration::from_millis(100),
+            gave_up: false,
+            started_at: None,
+        }
+    }
+
+    /// A shell that has its TERM trap in place (it says so on stdout) and then waits.
+    fn trapping(exit_code: i32) -> Child {
+        let mut child = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap 'exit {exit_code}' TERM; echo ready; while :; do sleep 0.05; done"
+            ))
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("sh starts");
+        let mut line = String::new();
+        let out = child.stdout.take().expect("piped stdout");
+        BufReader::new(out)
+            .read_line(&mut line)
+            .expect("ready line");
+        assert_eq!(line.trim(), "ready");
+        child
+    }
+
+    /// The three ways a part can end when the launcher stops it: cleanly, by the stop's own
+    /// SIGTERM because it had no handler yet (still starting), or with an error.
+    #[test]
+    fn stop_counts_only_a_failed_exit_as_a_failure() {
+        let mut clean = managed(trapping(0));
+        stop_part(&mut clean);
+        assert_eq!((clean.failures, clean.child.is_none()), (0, true));
+
+        // Like a part killed before it installed its handler: SIGTERM's default action.
+        let sleeper = Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .expect("sleep starts");
+        let mut starting = managed(sleeper);
+        stop_part(&mut starting);
+        assert_eq!((starting.failures, starting.child.is_none()), (0, true));
+
+        let mut failing = managed(trapping(3));
+        stop_part(&mut failing);
+        assert_eq!((failing.failures, failing.child.is_none()), (1, true));
+    }
+}
