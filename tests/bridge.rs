@@ -423,9 +423,35 @@ fn check_admin_calls_both_ways(pr: &str, po: &str) -> Result<(), String> {
         return Err(format!("robot's stats of the supervisor: {supervisor:?}"));
     }
     // A module no host runs is still told apart from one whose host is elsewhere.
-    match admin_json(po, &["show", "nosuch"]) {
-        Err(e) if e.contains("no module 'nosuch'") => Ok(()),
-        other => Err(format!("show nosuch on ops: {other:?}")),
+    admin_refusal(po, &["show", "nosuch"], "no module 'nosuch'")
+}
+
+/// Runs `mca admin ARGS` until it fails with `want` in its error, as it should; a call that
+/// times out on a loaded machine is asked again (admin_json would also retry the expected
+/// failure until its time is up, and report whatever the last try gave).
+fn admin_refusal(prefix: &str, args: &[&str], want: &str) -> Result<(), String> {
+    let t0 = Instant::now();
+    loop {
+        let out = mca()
+            .args(["admin"])
+            .args(args)
+            .args(["--json", "--prefix", prefix])
+            .output()
+            .map_err(|e| e.to_string())?;
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        if out.status.success() {
+            return Err(format!(
+                "{args:?} succeeded: {}",
+                String::from_utf8_lossy(&out.stdout)
+            ));
+        }
+        if err.contains(want) {
+            return Ok(());
+        }
+        if t0.elapsed() > Duration::from_secs(10) {
+            return Err(format!("{args:?} on {prefix}: {err}"));
+        }
+        std::thread::sleep(Duration::from_millis(200));
     }
 }
 

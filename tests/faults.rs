@@ -177,6 +177,8 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
         let (part, edge, el, gone_after, consumer) = WATCH[i % WATCH.len()];
         let ended = count_lines(&run, &format!("part {part} ended (signal 9)"));
         let started = count_lines(&run, &format!("started part {part} (pid "));
+        let running_line = format!("part '{part}' running ");
+        let was_running = count_lines(&run, &running_line);
         let pid = pids[part];
         let t0 = Instant::now();
         kill(pid as i32, libc::SIGKILL);
@@ -190,21 +192,19 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
             run.text()
         );
         let noticed = t0.elapsed();
-        // The consumer's input is stale before the new process publishes. With a backoff
-        // shorter than an admin round trip on a loaded machine the window can close unseen:
-        // then the restart counts as a missed window, which only a short backoff may have.
-        let st = until(Duration::from_secs(10), || {
-            stale(&a, edge, el) == Some(true)
-                || count_lines(&run, &format!("started part {part} (pid ")) > started
+        // The consumer's input is stale before the new process publishes, which it can only
+        // once it runs (its start takes seconds on a loaded machine). With a backoff shorter
+        // than an admin round trip the window can close unseen: then the restart counts as a
+        // missed window, which only a short backoff may have.
+        let st = until(Duration::from_secs(30), || {
+            stale(&a, edge, el) == Some(true) || count_lines(&run, &running_line) > was_running
         });
         assert!(
             st.is_some(),
-            "{edge} neither stale nor {part} restarted:\n{}",
+            "{edge} neither stale nor {part} running again:\n{}",
             run.text()
         );
-        if stale(&a, edge, el) != Some(true)
-            && count_lines(&run, &format!("started part {part} (pid ")) > started
-        {
+        if stale(&a, edge, el) != Some(true) && count_lines(&run, &running_line) > was_running {
             missed_windows += 1;
             assert!(
                 short_backoff,

@@ -264,7 +264,6 @@ impl AdminClient {
         accept: impl Fn(&[u8]) -> bool,
     ) -> Result<(String, Vec<u8>), TransportError> {
         let mut refused: Option<(String, Vec<u8>)> = None;
-        let started = Instant::now();
         let mut last = TransportError::Receive {
             service: admin_service(&self.prefix, "*"),
             detail: "no part to ask".into(),
@@ -284,14 +283,21 @@ impl AdminClient {
             }
             Ok(sent)
         };
-        let mut waiting = Vec::new();
+        let mut clients = Vec::new();
         for part in parts {
             let name = admin_service(&self.prefix, part);
             match self.client_of(part, &name, request.len()) {
-                Ok(c) => waiting.push((part, c, None, name, started)),
+                Ok(c) => clients.push((part, c, None, name)),
                 Err(e) => last = e,
             }
         }
+        // The timeout is the parts' time to answer: opening the ports above (a new process's
+        // first call, slow on a loaded machine and in a debug build) does not count.
+        let started = Instant::now();
+        let mut waiting: Vec<_> = clients
+            .into_iter()
+            .map(|(part, c, pending, name)| (part, c, pending, name, started))
+            .collect();
         while !waiting.is_empty() && started.elapsed() < timeout {
             let mut i = 0;
             while i < waiting.len() {
