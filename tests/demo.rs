@@ -298,8 +298,12 @@ fn the_planning_part_moves_to_a_second_host_by_config_alone() {
     assert!(finished >= Some(1.0), "planning:\n{}", plan.text());
     crate::util::kill(robot.child.id() as i32, libc::SIGTERM);
     crate::util::kill(plan.child.id() as i32, libc::SIGTERM);
-    let (code_a, _) = robot.finish(Duration::from_secs(150));
-    let (code_b, _) = plan.finish(Duration::from_secs(150));
-    assert_eq!((code_a, code_b), (Some(0), Some(0)));
+    let (code_a, out_a) = robot.finish(Duration::from_secs(150));
+    let (code_b, out_b) = plan.finish(Duration::from_secs(150));
+    assert_eq!(
+        (code_a, code_b),
+        (Some(0), Some(0)),
+        "robot-pc:\n{out_a}\n---\nplanner-pc:\n{out_b}"
+    );
     assert!(shm_files(&pa).is_empty() && shm_files(&pb).is_empty());
 }

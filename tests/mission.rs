@@ -41,19 +41,23 @@ fn text_output_names_the_outcome() {
 #[test]
 fn launched_robot_demo_performs_the_bottle_mission() {
     let prefix = format!("t-robot-demo-{}", std::process::id());
-    let out = mca()
-        .arg("launch")
-        .arg(crate::util::root().join("config/robot-demo.toml"))
-        .args(["--prefix", &prefix, "--duration", "25"])
-        .env("MCA_LOG", "info")
-        .output()
-        .expect("mca launch runs");
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    // The mission takes ~21 s once the parts run; their start takes seconds on a loaded
+    // machine, so the run ends when the script is through (or after 120 s), not at a fixed time.
+    let run = crate::util::Launch::start(
+        &crate::util::root()
+            .join("config/robot-demo.toml")
+            .display()
+            .to_string(),
+        &prefix,
+        &["--duration", "120"],
     );
-    assert!(out.status.success(), "launch failed:\n{text}");
+    let _ = run.wait_for(
+        "script: all 7 commands ended",
+        std::time::Duration::from_secs(115),
+    );
+    crate::util::kill(run.child.id() as i32, libc::SIGTERM);
+    let (code, text) = run.finish(std::time::Duration::from_secs(60));
+    assert_eq!(code, Some(0), "launch failed:\n{text}");
     let count = |needle: &str| text.lines().filter(|l| l.contains(needle)).count();
     for part in ["robot", "planning", "dialog"] {
         assert!(

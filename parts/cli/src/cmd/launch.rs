@@ -134,8 +134,11 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
-/// How long a part gets to stop after SIGTERM before it is killed.
-const STOP_GRACE: Duration = Duration::from_secs(3);
+/// How long a part gets to stop after SIGTERM before it is killed. A part stops in well under
+/// a second; on a machine overloaded beside real-time threads its normal-priority exit path
+/// (threads waking, joining, reporting, ports dropped) took over 3 s, and a kill then counts as
+/// a failure and may leave its shared memory to the dead-node cleanup.
+const STOP_GRACE: Duration = Duration::from_secs(10);
 /// Longest restart backoff.
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
 
