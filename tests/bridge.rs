@@ -341,8 +341,12 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
         versions.len() >= 5,
         "too few trace reports:\n{out}\n---\n{rout}"
     );
+    // Never backwards, and onwards over the run. The same version twice in a row is the
+    // supervisor catching up its cycles after the frozen-part check stopped it (two reads
+    // within one write period), not a stall: a stalled link shows in the ages below.
     assert!(
-        versions.windows(2).all(|w| w[1].0 > w[0].0),
+        versions.windows(2).all(|w| w[1].0 >= w[0].0)
+            && versions.last().map(|v| v.0) > versions.first().map(|v| v.0),
         "trace versions did not advance: {versions:?}"
     );
     let fresh = versions.iter().filter(|(_, age)| *age < 200.0).count();

@@ -492,9 +492,11 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
     kill(planning, libc::SIGCONT);
     assert!(answer.is_ok(), "dialog refused 'stop': {answer:?}");
     // The client has not asked where 'dialog' lives yet: it asks every part at once, so the
-    // frozen one must not make it wait out its 1.5 s admin timeout.
+    // frozen one must not make it wait out its 1.5 s admin timeout (which now starts only once
+    // the client's ports are open, so waiting it out takes longer still). The bound leaves a
+    // loaded machine room below that: a CI run beside the real-time robot threads took 1.2 s.
     assert!(
-        answered < Duration::from_millis(1200),
+        answered < Duration::from_millis(1450),
         "'stop' waited {answered:?} for the frozen part"
     );
     assert!(

@@ -65,10 +65,8 @@ pub struct Place {
 /// The part name the bridge answers under (`mca_bridge::admin::PART`).
 const BRIDGE: &str = "bridge";
 /// What a call through the bridge may take beyond a local one: the two bridges wait for each
-/// other and for the part (see `mca_bridge::relay`). Well above the bridge's own call timeout
-/// (2.2 s against 1.5 + 1.5 s here), so that a remote part that does not answer is reported by
-/// the bridge, with the part's and host's name, even when a loaded machine delays that report.
-const REMOTE_EXTRA: Duration = Duration::from_millis(1500);
+/// other and for the part (see `mca_bridge::relay`).
+const REMOTE_EXTRA: Duration = Duration::from_millis(1000);
 
 /// A handle on the running system of one prefix.
 pub struct Admin {
