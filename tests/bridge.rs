@@ -357,9 +357,13 @@ fn blackboard_crosses_hosts_and_admin_lists_both_hosts() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
-/// `mca admin ARGS --json --prefix P` until it succeeds (10 s at most): the JSON it printed, or
-/// its last error output.
-fn admin_json(prefix: &str, args: &[&str]) -> Result<serde_json::Value, String> {
+/// Runs `mca admin ARGS --json --prefix P` every 200 ms until `settled` takes its output
+/// (10 s at most); then the last error output.
+fn admin_until<T>(
+    prefix: &str,
+    args: &[&str],
+    settled: impl Fn(&std::process::Output, &str) -> Option<Result<T, String>>,
+) -> Result<T, String> {
     let t0 = Instant::now();
     loop {
         let out = mca()
@@ -369,14 +373,24 @@ fn admin_json(prefix: &str, args: &[&str]) -> Result<serde_json::Value, String> 
             .output()
             .map_err(|e| e.to_string())?;
         let err = String::from_utf8_lossy(&out.stderr).to_string();
-        if out.status.success() {
-            return serde_json::from_slice(&out.stdout).map_err(|e| format!("{e}: {err}"));
+        if let Some(r) = settled(&out, &err) {
+            return r;
         }
         if t0.elapsed() > Duration::from_secs(10) {
             return Err(err);
         }
         std::thread::sleep(Duration::from_millis(200));
     }
+}
+
+/// `mca admin ARGS --json --prefix P` until it succeeds (10 s at most): the JSON it printed, or
+/// its last error output.
+fn admin_json(prefix: &str, args: &[&str]) -> Result<serde_json::Value, String> {
+    admin_until(prefix, args, |out, err| {
+        out.status
+            .success()
+            .then(|| serde_json::from_slice(&out.stdout).map_err(|e| format!("{e}: {err}")))
+    })
 }
 
 /// A parameter's value as `mca admin show MODULE.PARAM --json` gives it on one host.
@@ -434,29 +448,17 @@ fn check_admin_calls_both_ways(pr: &str, po: &str) -> Result<(), String> {
 /// times out on a loaded machine is asked again (admin_json would also retry the expected
 /// failure until its time is up, and report whatever the last try gave).
 fn admin_refusal(prefix: &str, args: &[&str], want: &str) -> Result<(), String> {
-    let t0 = Instant::now();
-    loop {
-        let out = mca()
-            .args(["admin"])
-            .args(args)
-            .args(["--json", "--prefix", prefix])
-            .output()
-            .map_err(|e| e.to_string())?;
-        let err = String::from_utf8_lossy(&out.stderr).to_string();
+    admin_until(prefix, args, |out, err| {
         if out.status.success() {
-            return Err(format!(
+            Some(Err(format!(
                 "{args:?} succeeded: {}",
                 String::from_utf8_lossy(&out.stdout)
-            ));
+            )))
+        } else {
+            err.contains(want).then_some(Ok(()))
         }
-        if err.contains(want) {
-            return Ok(());
-        }
-        if t0.elapsed() > Duration::from_secs(10) {
-            return Err(format!("{args:?} on {prefix}: {err}"));
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    })
+    .map_err(|err| format!("{args:?} on {prefix}: {err}"))
 }
 
 /// Two calls from robot to a part on ops that is stopped (SIGSTOP): ops's bridge gives up on

@@ -287,7 +287,7 @@ impl AdminClient {
         for part in parts {
             let name = admin_service(&self.prefix, part);
             match self.client_of(part, &name, request.len()) {
-                Ok(c) => clients.push((part, c, None, name)),
+                Ok(c) => clients.push((part, c, name)),
                 Err(e) => last = e,
             }
         }
@@ -296,7 +296,7 @@ impl AdminClient {
         let started = Instant::now();
         let mut waiting: Vec<_> = clients
             .into_iter()
-            .map(|(part, c, pending, name)| (part, c, pending, name, started))
+            .map(|(part, c, name)| (part, c, None, name, started))
             .collect();
         while !waiting.is_empty() && started.elapsed() < timeout {
             let mut i = 0;
