@@ -236,9 +236,10 @@ impl Admin {
         seen
     }
 
-    /// The configured graph from whichever live part answers first, asking all at once, and the
-    /// names of the live parts: a frozen part must not delay a 'stop' sent to another.
-    fn quick_graph(&self) -> Result<(Value, Vec<String>), AdminError> {
+    /// The configured modules (name, type, part) from whichever live part answers first, asking
+    /// all at once, and the names of the live parts: a frozen part must not delay a 'stop' sent
+    /// to another.
+    fn quick_modules(&self) -> Result<(Vec<Value>, Vec<String>), AdminError> {
         let mut names: Vec<String> = self
             .alive_admin_nodes()
             .into_iter()
@@ -253,7 +254,7 @@ impl Admin {
             )));
         }
         let bytes =
-            serde_json::to_vec(&AdminRequest::Graph).map_err(|e| AdminError::BadAnswer {
+            serde_json::to_vec(&AdminRequest::Modules).map_err(|e| AdminError::BadAnswer {
                 part: "*".into(),
                 detail: e.to_string(),
             })?;
@@ -277,7 +278,8 @@ impl Admin {
             })?,
         };
         if resp.ok {
-            Ok((resp.data, names))
+            let modules = resp.data["modules"].as_array().cloned().unwrap_or_default();
+            Ok((modules, names))
         } else {
             Err(AdminError::Refused(resp.error.unwrap_or_default()))
         }
@@ -288,8 +290,7 @@ impl Admin {
         if let Some(p) = self.placed.borrow().get(module) {
             return Ok(p.clone());
         }
-        let (graph, alive) = self.quick_graph()?;
-        let modules = graph["modules"].as_array().cloned().unwrap_or_default();
+        let (modules, alive) = self.quick_modules()?;
         if let Some(m) = modules.iter().find(|m| m["name"] == module) {
             let part = m["part"].as_str().unwrap_or_default().to_string();
             // Whether that part answers shows in the call that follows; here only whether it
@@ -440,15 +441,11 @@ impl Admin {
 
     /// Modules of a type in the running system (e.g. the dialog manager).
     pub fn modules_of_type(&self, type_name: &str) -> Result<Vec<String>, AdminError> {
-        let (graph, _) = self.quick_graph()?;
-        Ok(graph["modules"]
-            .as_array()
-            .map(|ms| {
-                ms.iter()
-                    .filter(|m| m["type"] == type_name)
-                    .filter_map(|m| m["name"].as_str().map(str::to_string))
-                    .collect()
-            })
-            .unwrap_or_default())
+        let (modules, _) = self.quick_modules()?;
+        Ok(modules
+            .iter()
+            .filter(|m| m["type"] == type_name)
+            .filter_map(|m| m["name"].as_str().map(str::to_string))
+            .collect())
     }
 }

@@ -28,6 +28,11 @@ pub enum AdminRequest {
     Info,
     /// The whole configured system as JSON (`mca_config::render::json`).
     Graph,
+    /// Every configured module with its type and part: what a client needs to find where a
+    /// module runs. 1.2 KB for the default system where `Graph` is 231 KB: parts answer it, and
+    /// the client parses it, fast enough that finding the dialog for a `stop` stays quick on a loaded
+    /// machine.
+    Modules,
     /// The system drawn in a format (text, dot, json, mermaid) with the given live part states.
     Render {
         format: String,
@@ -122,6 +127,18 @@ impl PartView {
             AdminRequest::Graph => AdminResponse::ok(
                 serde_json::to_value(mca_config::render::json(&self.system)).unwrap_or(Value::Null),
             ),
+            AdminRequest::Modules => AdminResponse::ok(json!({
+                "modules": self
+                    .system
+                    .modules
+                    .iter()
+                    .map(|m| json!({
+                        "name": m.name,
+                        "type": m.type_name,
+                        "part": self.system.parts[m.part].name,
+                    }))
+                    .collect::<Vec<_>>(),
+            })),
             AdminRequest::Render { format, states } => {
                 match mca_config::render::Format::parse(&format) {
                     Some(f) => AdminResponse::ok(json!(mca_config::render::render_live(
