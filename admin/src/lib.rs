@@ -73,7 +73,7 @@ pub struct Admin {
     transport: Transport,
     client: AdminClient,
     timeout: Duration,
-    /// Module -> place, learned from the graph once (a module never moves while a system runs).
+    /// Module -> place, learned from the module list once (a module never moves while a system runs).
     placed: std::cell::RefCell<std::collections::HashMap<String, Place>>,
     /// Last, so it drops after the client's node.
     _tidy: Tidy,
@@ -441,11 +441,25 @@ impl Admin {
 
     /// Modules of a type in the running system (e.g. the dialog manager).
     pub fn modules_of_type(&self, type_name: &str) -> Result<Vec<String>, AdminError> {
-        let (modules, _) = self.quick_modules()?;
-        Ok(modules
-            .iter()
-            .filter(|m| m["type"] == type_name)
-            .filter_map(|m| m["name"].as_str().map(str::to_string))
-            .collect())
+        let (modules, alive) = self.quick_modules()?;
+        let mut names = Vec::new();
+        for m in modules.iter().filter(|m| m["type"] == type_name) {
+            let (Some(name), Some(part)) = (m["name"].as_str(), m["part"].as_str()) else {
+                continue;
+            };
+            // What `place_of` would learn: `mca say` looks up the dialog, then talks to it, and
+            // the second lookup would ask every part again.
+            if alive.iter().any(|p| p == part) {
+                self.placed.borrow_mut().insert(
+                    name.to_string(),
+                    Place {
+                        part: part.to_string(),
+                        host: None,
+                    },
+                );
+            }
+            names.push(name.to_string());
+        }
+        Ok(names)
     }
 }
