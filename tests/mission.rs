@@ -35,6 +35,16 @@ fn text_output_names_the_outcome() {
     assert!(text.contains("gesture_cup_top"), "{text}");
 }
 
+/// `mca launch config/robot-demo.toml` under `prefix`, ending after `duration` seconds.
+fn launch_robot_demo(prefix: &str, duration: &str) -> crate::util::Launch {
+    let config = crate::util::root().join("config/robot-demo.toml");
+    crate::util::Launch::start(
+        &config.display().to_string(),
+        prefix,
+        &["--duration", duration],
+    )
+}
+
 /// The launched robot demo (three parts, 1 kHz and 10 Hz) performs the bottle mission from
 /// its scripted tactile commands: every task starts, finishes, and the robot ends holding the
 /// bottle.
@@ -43,14 +53,7 @@ fn launched_robot_demo_performs_the_bottle_mission() {
     let prefix = format!("t-robot-demo-{}", std::process::id());
     // The mission takes ~21 s once the parts run; their start takes seconds on a loaded
     // machine, so the run ends when the script is through (or after 120 s), not at a fixed time.
-    let run = crate::util::Launch::start(
-        &crate::util::root()
-            .join("config/robot-demo.toml")
-            .display()
-            .to_string(),
-        &prefix,
-        &["--duration", "120"],
-    );
+    let run = launch_robot_demo(&prefix, "120");
     let _ = run.wait_for(
         "script: all 7 commands ended",
         std::time::Duration::from_secs(115),
@@ -118,14 +121,7 @@ fn robot_demo_config_checks() {
 #[test]
 fn say_stop_to_the_running_robot_demo() {
     let p = crate::util::prefix("say");
-    let run = crate::util::Launch::start(
-        &crate::util::root()
-            .join("config/robot-demo.toml")
-            .display()
-            .to_string(),
-        &p,
-        &["--duration", "30"],
-    );
+    let run = launch_robot_demo(&p, "30");
     // Wait until the mission is under way, then stop at once: the first move lasts ~1.8 s, and
     // a stop in the 0.5 s gap between two tasks would find nothing to abort.
     let started = run.wait_for(

@@ -30,8 +30,8 @@ pub enum AdminRequest {
     Graph,
     /// Every configured module with its type and part: what a client needs to find where a
     /// module runs. 1.2 KB for the default system where `Graph` is 231 KB: parts answer it, and
-    /// the client parses it, fast enough that finding the dialog for a `stop` stays quick on a loaded
-    /// machine.
+    /// the client parses it, fast enough that finding the dialog for a `stop` stays quick on a
+    /// loaded machine.
     Modules,
     /// The system drawn in a format (text, dot, json, mermaid) with the given live part states.
     Render {
