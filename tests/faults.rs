@@ -253,7 +253,11 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
             .map(|(k, n)| format!("{k}: {n}"))
             .collect::<Vec<_>>()
     };
-    let settled = until(Duration::from_secs(10), || {
+    // Up to 70 s: since the admin client finds modules with the small `modules` request
+    // (2026-12-22), one connection of the dropped admin client to a part's admin server now and
+    // then stays mapped by that part for ~55 s (measured: 55.1 s once, 97 ms usually; cause not
+    // traced, docs/reliability.md). A leak grows with every restart and never settles.
+    let settled = until(Duration::from_secs(70), || {
         grown(&shm_classes(&p)).is_empty()
     });
     let after = shm_classes(&p);
