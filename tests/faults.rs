@@ -253,12 +253,24 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
             .map(|(k, n)| format!("{k}: {n}"))
             .collect::<Vec<_>>()
     };
-    // Up to 70 s: since the admin client finds modules with the small `modules` request
-    // (2026-12-22), one connection of the dropped admin client to a part's admin server now and
-    // then stays mapped by that part for ~55 s (measured: 55.1 s once, 97 ms usually; cause not
-    // traced, docs/reliability.md). A leak grows with every restart and never settles.
-    let settled = until(Duration::from_secs(70), || {
-        grown(&shm_classes(&p)).is_empty()
+    // A reader that holds a sample of a writer that is gone keeps its connection: the robot's
+    // skills reader keeps the last skill object of a killed planning part until the new one
+    // writes (the supervisor writes one per started task; the planner's idle search starts one
+    // a minute after the restart), and iceoryx2 keeps a connection while a sample of it is
+    // borrowed. That is one file per reader port, not a leak; a leak grows with every restart.
+    let mut held_n = 0;
+    let settled = until(Duration::from_secs(10), || {
+        let files = shm_files(&p);
+        let held = held_from_dead_writers(&files);
+        let mut readers: Vec<_> = held.iter().map(|(_, r)| *r).collect();
+        readers.sort_unstable();
+        readers.dedup();
+        let rest: Vec<_> = files
+            .into_iter()
+            .filter(|f| !held.iter().any(|(h, _)| h == f))
+            .collect();
+        held_n = held.len();
+        grown(&classes(&rest)).is_empty() && readers.len() == held.len()
     });
     let after = shm_classes(&p);
     let holders = settled.is_none().then(|| shm_holders(&p, ".connection"));
@@ -276,7 +288,7 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
     }
     let worst = |v: Vec<Duration>| v.into_iter().max().map_or(0.0, |d| f(&d));
     println!(
-        "{cycles} kills ({missed_windows} stale windows closed before a poll): noticed within {:.1} ms, stale within {:.1} ms, fresh again within {:.1} ms (max); shm files by kind before {shm_before:?} after {after:?}",
+        "{cycles} kills ({missed_windows} stale windows closed before a poll): noticed within {:.1} ms, stale within {:.1} ms, fresh again within {:.1} ms (max); shm files by kind before {shm_before:?} after {after:?}, of them held by readers of a killed writer: {held_n}",
         worst(timeline.iter().map(|t| t.1).collect()),
         worst(timeline.iter().map(|t| t.2).collect()),
         worst(timeline.iter().map(|t| t.5).collect())
@@ -299,6 +311,22 @@ fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is
         cycles,
         "{out}"
     );
+}
+
+/// The connection files whose writer's process is gone while its reader's runs, each with the
+/// reader's port id. iceoryx2 0.10 names a connection `..._SENDER_RECEIVER.connection` after the
+/// two port ids, whose bits 64..96 are the pid of the process that made the port.
+fn held_from_dead_writers(files: &[String]) -> Vec<(String, u128)> {
+    let alive = |id: u128| Path::new(&format!("/proc/{}", (id >> 64) as u32)).exists();
+    files
+        .iter()
+        .filter_map(|f| {
+            let mut ids = f.strip_suffix(".connection")?.rsplit('_');
+            let receiver: u128 = ids.next()?.parse().ok()?;
+            let sender: u128 = ids.next()?.parse().ok()?;
+            (!alive(sender) && alive(receiver)).then(|| (f.clone(), receiver))
+        })
+        .collect()
 }
 
 /// Each shared-memory file of a prefix whose name ends in `kind`, with the command lines of
@@ -334,8 +362,12 @@ fn shm_holders(p: &str, kind: &str) -> Vec<(String, Vec<String>)> {
 /// Shared-memory files of a prefix counted by kind (the file name's extension: data segments,
 /// dynamic configs, connections, the global management file).
 fn shm_classes(p: &str) -> HashMap<String, usize> {
+    classes(&shm_files(p))
+}
+
+fn classes(files: &[String]) -> HashMap<String, usize> {
     let mut m = HashMap::new();
-    for f in shm_files(p) {
+    for f in files {
         let kind = f.rsplit('.').next().unwrap_or_default().to_string();
         *m.entry(kind).or_insert(0) += 1;
     }

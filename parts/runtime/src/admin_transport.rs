@@ -49,6 +49,13 @@ fn open(
     node.service_builder(&sn)
         .request_response::<Bytes, Bytes>()
         .max_clients(16)
+        // One request per part at a time, two while `call_first` sends again before the
+        // first reached a server. iceoryx2 sizes every server's response segment and each
+        // client's connection by these (defaults: 768 responses, 3.6 MB per connection, about
+        // 20 ms to set up each); with them it is 192.
+        .max_active_requests_per_client(2)
+        .max_response_buffer_size(1)
+        .max_borrowed_responses_per_pending_response(1)
         .open_or_create()
         .map_err(|e| err("request-response service", name, e))
 }
@@ -105,6 +112,8 @@ impl AdminServer {
             .server_builder()
             .initial_max_slice_len(INITIAL)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            // One answer per request.
+            .max_loaned_responses_per_request(1)
             .create()
             .map_err(|e| err("server", &name, e))?;
         // Without the event the part still answers, only by polling.
