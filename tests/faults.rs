@@ -9,8 +9,8 @@
 //! under each supervisor policy in `launch.rs` and the runtime's unit tests. These tests add the
 //! default system's five parts. Latencies are printed (`--nocapture`) for docs/reliability.md,
 //! never asserted as targets: CI machines are too loaded for time limits. The one bound checked
-//! tells two mechanisms apart: a client that waits for a frozen part takes at least its 1.5 s
-//! admin timeout, one that does not answers in a fraction of that.
+//! tells two mechanisms apart: a client that waits for a frozen part takes at least its admin
+//! timeout (6 s in that test), one that does not answers in a fraction of that.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -458,6 +458,9 @@ fn arm_speed(a: &mca_admin::Admin) -> Option<f64> {
         .reduce(f64::max)
 }
 
+/// The admin timeout of the frozen-planning test.
+const ADMIN_TIMEOUT: Duration = Duration::from_secs(6);
+
 /// 'stop' said while the arm moves and the planning part is frozen (SIGSTOP: it neither cycles
 /// nor answers) still stops the robot: the dialog part talks to the guard directly, which
 /// latches the stop and holds the arm; the guard's own count of robot cycles from the stop to
@@ -494,7 +497,11 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
         .join("[[edges]]");
     std::fs::write(&planning, text).expect("write");
     let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
-    let a = admin(&p);
+    // A client that waits for the frozen part waits out this timeout (from when its ports are
+    // open), one that does not answers in a fraction of it: 56-139 ms on a quiet machine, up
+    // to 1.45 s beside a CPU hog with four other systems (node listing starved of CPU). The
+    // bound below sits between the two.
+    let a = admin(&p).with_timeout(ADMIN_TIMEOUT);
     let pids = wait_all_running(&a, &run);
     let before = until(Duration::from_secs(20), || {
         guard_out(&a).is_some() && stale(&a, "guard.control_in", "dlg_kind") == Some(false)
@@ -528,12 +535,10 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
     kill(planning, libc::SIGCONT);
     assert!(answer.is_ok(), "dialog refused 'stop': {answer:?}");
     // The client has not asked where 'dialog' lives yet: it asks every part at once, so the
-    // frozen one must not make it wait out its 1.5 s admin timeout (which now starts only once
-    // the client's ports are open, so waiting it out takes longer still). The bound leaves a
-    // loaded machine room below that: a CI run beside the real-time robot threads took 1.2 s.
+    // frozen one must not make it wait out its admin timeout.
     assert!(
-        answered < Duration::from_millis(1450),
-        "'stop' waited {answered:?} for the frozen part"
+        answered < ADMIN_TIMEOUT * 3 / 4,
+        "'stop' waited {answered:?} for the frozen part (timeout {ADMIN_TIMEOUT:?})"
     );
     assert!(
         latched.is_some(),

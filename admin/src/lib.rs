@@ -102,6 +102,13 @@ impl Admin {
         })
     }
 
+    /// How long each part may take to answer (1.5 s unless set): a part that does not answer
+    /// within it is reported as not answering.
+    pub fn with_timeout(mut self, timeout: Duration) -> Admin {
+        self.timeout = timeout;
+        self
+    }
+
     /// Sends one request to one part of this host.
     pub fn call(&self, part: &str, req: &AdminRequest) -> Result<Value, AdminError> {
         self.call_within(part, req, self.timeout)
