@@ -33,6 +33,7 @@ fn play_short_demo(
 
 #[test]
 fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
+    let _turn = crate::util::robot_system_alone();
     let p = prefix("demo");
     let out_dir = tempdir("demo-run");
     let (status, text, s) = play_short_demo(&p, &out_dir, "240");
@@ -108,6 +109,7 @@ fn the_shortened_demonstration_completes_every_mission_and_honours_stop() {
 
 #[test]
 fn a_demonstration_cut_short_by_duration_is_reported_and_is_no_failure() {
+    let _turn = crate::util::robot_system_shared();
     let p = prefix("democut");
     let out_dir = tempdir("demo-cut");
     let (status, text, s) = play_short_demo(&p, &out_dir, "4");
@@ -186,6 +188,7 @@ fn set_overrides_are_checked_against_the_module_parameters() {
 
 #[test]
 fn interactive_mode_talks_to_the_dialog_manager_and_the_pad() {
+    let _turn = crate::util::robot_system_alone();
     use std::io::Write;
     use std::process::Stdio;
     let p = prefix("demo-int");
@@ -235,6 +238,7 @@ fn show(prefix: &str, path: &str) -> Option<f64> {
 
 #[test]
 fn the_planning_part_moves_to_a_second_host_by_config_alone() {
+    let _turn = crate::util::robot_system_alone();
     use crate::util::Launch;
     let (pa, pb) = (prefix("rs2-robot"), prefix("rs2-plan"));
     let cfg = root().join("config/robot-system-two-hosts.toml");

@@ -138,6 +138,7 @@ fn stop(run: Launch, dir: &Path) -> String {
 /// input's 1 s stale timeout, so the stale window cannot close before the restart).
 #[test]
 fn killed_parts_are_restarted_their_consumers_see_stale_then_fresh_and_no_shm_is_left() {
+    let _turn = crate::util::robot_system_shared();
     let cycles: usize = std::env::var("MCA_FAULT_CYCLES")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -379,6 +380,7 @@ fn classes(files: &[String]) -> HashMap<String, usize> {
 /// on, and the rest of the system keeps running.
 #[test]
 fn robot_holds_when_the_planning_part_is_gone() {
+    let _turn = crate::util::robot_system_shared();
     let p = prefix("fault-hold");
     let (cfg, dir) = system_copy("fault-hold", "restart = \"never\"");
     let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);
@@ -468,6 +470,7 @@ const ADMIN_TIMEOUT: Duration = Duration::from_secs(6);
 /// request, the call `mca say` makes (without a process start); `mca say stop` itself follows.
 #[test]
 fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() {
+    let _turn = crate::util::robot_system_shared();
     let p = prefix("fault-stop");
     let (cfg, dir) = system_copy("fault-stop", "restart = \"on-failure\"");
     // The skills hold the arm once the frozen supervisor's requests go stale (1 s): give that
@@ -586,6 +589,7 @@ fn say_stop_halts_the_moving_robot_within_two_cycles_while_planning_is_frozen() 
 /// through the admin client (the call `mca admin set` makes); a few cases through the CLI itself.
 #[test]
 fn admin_set_refuses_out_of_range_parameters_of_the_default_system() {
+    let _turn = crate::util::robot_system_shared();
     let p = prefix("fault-set");
     let (cfg, dir) = system_copy("fault-set", "restart = \"on-failure\"");
     let run = Launch::start(&cfg.display().to_string(), &p, &["--duration", "3600"]);

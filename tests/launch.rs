@@ -251,6 +251,7 @@ fn sigterm_stops_parts_in_order() {
 
 #[test]
 fn launch_without_config_runs_the_embedded_default_from_any_directory() {
+    let _turn = crate::util::robot_system_shared();
     let p = prefix("embedded");
     let out = mca()
         .args(["launch", "--no-script", "--duration", "4", "--prefix", &p])

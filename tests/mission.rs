@@ -50,6 +50,7 @@ fn launch_robot_demo(prefix: &str, duration: &str) -> crate::util::Launch {
 /// bottle.
 #[test]
 fn launched_robot_demo_performs_the_bottle_mission() {
+    let _turn = crate::util::robot_system_alone();
     let prefix = format!("t-robot-demo-{}", std::process::id());
     // The mission takes ~21 s once the parts run; their start takes seconds on a loaded
     // machine, so the run ends when the script is through (or after 120 s), not at a fixed time.
@@ -120,6 +121,7 @@ fn robot_demo_config_checks() {
 /// and halts the running task, which the planning part reports.
 #[test]
 fn say_stop_to_the_running_robot_demo() {
+    let _turn = crate::util::robot_system_alone();
     let p = crate::util::prefix("say");
     let run = launch_robot_demo(&p, "30");
     // Wait until the mission is under way, then stop at once: the first move lasts ~1.8 s, and

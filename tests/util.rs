@@ -139,6 +139,26 @@ pub fn shm_files(prefix: &str) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// Tests that start the whole robot system and judge its motion run alone among those that
+/// start it. Each such system has two 1 kHz SCHED_FIFO threads (tactile, robot); two at once on
+/// a 2-vCPU machine starve their normal-priority parts. In one CI run beside a fault test the
+/// robot part overran 23 % of its cycles, the language part ran at 89 Hz with stalls of 500 ms,
+/// and the demonstration's direct-mode strokes no longer moved the hand. Hold the guard for the
+/// whole test.
+pub fn robot_system_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    ROBOT_SYSTEMS.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// For tests that start the whole robot system but check only what survives load (faults,
+/// stale flags, refusals): they may share the machine with each other, not with a
+/// [`robot_system_alone`] test.
+pub fn robot_system_shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    ROBOT_SYSTEMS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+// A test that failed while holding it poisons it; the next one may still run.
+static ROBOT_SYSTEMS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
 pub fn prefix(name: &str) -> String {
     format!("t-{name}-{}", std::process::id())
 }

@@ -292,6 +292,12 @@ impl Admin {
         }
     }
 
+    /// Every configured module as `{"name", "type", "part"}`, in config order, from whichever
+    /// live part answers first (a small answer; [`Admin::graph`] has the edges too).
+    pub fn modules(&self) -> Result<Vec<Value>, AdminError> {
+        self.quick_modules().map(|(modules, _)| modules)
+    }
+
     /// Where the part running a module runs, suggesting near names when no module has the name.
     pub fn place_of(&self, module: &str) -> Result<Place, AdminError> {
         if let Some(p) = self.placed.borrow().get(module) {

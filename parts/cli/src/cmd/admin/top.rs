@@ -9,7 +9,6 @@ use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind};
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table};
-use serde_json::Value;
 
 /// How often the screen refreshes.
 const REFRESH: Duration = Duration::from_millis(250);
@@ -157,12 +156,10 @@ fn draw(f: &mut Frame, s: &Snapshot, prefix: &str) {
 pub fn run(admin: &Admin, modules: &[String], seconds: Option<f64>) -> anyhow::Result<ExitCode> {
     let modules: Vec<String> = if modules.is_empty() {
         admin
-            .graph()
-            .map(|(g, _)| {
-                g["modules"]
-                    .as_array()
-                    .into_iter()
-                    .flatten()
+            .modules()
+            .map(|modules| {
+                modules
+                    .iter()
                     .take(3)
                     .filter_map(|m| m["name"].as_str().map(str::to_string))
                     .collect()
@@ -190,6 +187,5 @@ pub fn run(admin: &Admin, modules: &[String], seconds: Option<f64>) -> anyhow::R
     })();
     ratatui::restore();
     result?;
-    let _: Option<Value> = None;
     Ok(ExitCode::SUCCESS)
 }
