@@ -250,6 +250,8 @@ pub struct EdgeOut<'a> {
     written: bool,
     /// The edge's values while `values` does not hold them yet (see [`EdgeOut::with_previous`]).
     previous: Option<&'a [f64]>,
+    /// Runs once, at the first write (see [`EdgeOut::on_first_write`]).
+    first_write: Option<&'a dyn Fn()>,
 }
 
 impl<'a> EdgeOut<'a> {
@@ -258,6 +260,7 @@ impl<'a> EdgeOut<'a> {
             values,
             written: false,
             previous: None,
+            first_write: None,
         }
     }
 
@@ -271,6 +274,26 @@ impl<'a> EdgeOut<'a> {
             values,
             written: false,
             previous,
+            first_write: None,
+        }
+    }
+
+    /// Runs `f` once, when the module first writes this edge (not if it never does). The
+    /// runtime hands its publisher's upkeep over this way: work that a hand-written publisher
+    /// does in its loan, between reading its input and writing its output, lands at the same
+    /// place instead of in the send after the module.
+    pub fn on_first_write(mut self, f: Option<&'a dyn Fn()>) -> EdgeOut<'a> {
+        self.first_write = f;
+        self
+    }
+
+    #[inline]
+    fn begin_write(&mut self) {
+        if !self.written {
+            self.written = true;
+            if let Some(f) = self.first_write {
+                f();
+            }
         }
     }
 
@@ -308,8 +331,8 @@ impl<'a> EdgeOut<'a> {
     #[inline]
     pub fn set(&mut self, i: usize, v: f64) {
         debug_assert!(i < self.values.len(), "element {i} past edge width");
+        self.begin_write();
         self.fill();
-        self.written = true;
         if let Some(slot) = self.values.get_mut(i) {
             *slot = v;
         }
@@ -328,14 +351,14 @@ impl<'a> EdgeOut<'a> {
     /// All values, writable in place.
     #[inline]
     pub fn values_mut(&mut self) -> &mut [f64] {
+        self.begin_write();
         self.fill();
-        self.written = true;
         self.values
     }
 
     /// Copies `src` into the start of the edge (as many elements as fit).
     pub fn copy_from(&mut self, src: &[f64]) {
-        self.written = true;
+        self.begin_write();
         let n = src.len().min(self.values.len());
         if n < self.values.len() {
             self.fill();
@@ -387,5 +410,43 @@ mod tests {
         let mut fresh = [f64::NAN; 3];
         let e = EdgeOut::with_previous(&mut fresh, Some(&previous));
         assert!(!e.is_filled() && !e.written());
+    }
+
+    #[test]
+    fn the_first_write_hook_runs_once_at_the_first_write_of_any_kind() {
+        let calls = std::cell::Cell::new(0);
+        let count = || calls.set(calls.get() + 1);
+        let mut v = [0.0; 3];
+        let mut e = EdgeOut::new(&mut v).on_first_write(Some(&count));
+        assert_eq!(e.get(0), 0.0);
+        assert_eq!(calls.get(), 0, "reading is not writing");
+        e.set(0, 1.0);
+        e.set(1, 2.0);
+        e.values_mut()[2] = 3.0;
+        e.copy_from(&[4.0]);
+        assert_eq!(calls.get(), 1);
+        assert_eq!(v, [4.0, 2.0, 3.0]);
+
+        for write in [
+            (|e: &mut EdgeOut| e.set(2, 1.0)) as fn(&mut EdgeOut),
+            |e| e.values_mut()[0] = 1.0,
+            |e| e.copy_from(&[1.0, 1.0, 1.0]),
+        ] {
+            calls.set(0);
+            let mut v = [0.0; 3];
+            let mut e = EdgeOut::new(&mut v).on_first_write(Some(&count));
+            write(&mut e);
+            assert!(e.written());
+            assert_eq!(calls.get(), 1);
+        }
+
+        calls.set(0);
+        let mut v = [0.0; 3];
+        {
+            let e = EdgeOut::new(&mut v).on_first_write(Some(&count));
+            assert!(!e.written());
+            assert_eq!(e.get(1), 0.0);
+        }
+        assert_eq!(calls.get(), 0, "never written, never run");
     }
 }

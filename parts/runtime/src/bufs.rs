@@ -86,6 +86,18 @@ impl Bufs {
         }
     }
 
+    /// The publisher of zero-copy output `k` while it holds a loan for it: the one to
+    /// [`EdgePublisher::reclaim`] at the module's first write.
+    #[inline]
+    pub(crate) fn loaned_publisher<'p>(
+        &self,
+        k: usize,
+        pubs: &'p [EdgePublisher],
+    ) -> Option<&'p EdgePublisher> {
+        self.loans[k].as_ref()?;
+        self.loaned_out[k].and_then(|pi| pubs.get(pi))
+    }
+
     /// Loans samples for zero-copy outputs that have none (at start, or after a failed loan).
     #[inline]
     pub(crate) fn prepare_loans(&mut self, pubs: &mut [EdgePublisher]) {

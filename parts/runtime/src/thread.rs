@@ -465,6 +465,9 @@ impl ThreadRunner {
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
             b.prepare_loans(&mut self.pubs);
+            let reclaim = b
+                .loaned_publisher(SO, &self.pubs)
+                .map(|p| move || p.reclaim());
             let [ci_own, _, si_own, so_own] = &mut b.edge;
             let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
             let si = input_of(b.direct_in[SI], si_own, &self.subs);
@@ -477,7 +480,8 @@ impl ThreadRunner {
             let mut io = SenseIo {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
-                sensor_out: EdgeOut::with_previous(so, so_previous),
+                sensor_out: EdgeOut::with_previous(so, so_previous)
+                    .on_first_write(reclaim.as_ref().map(|f| f as &dyn Fn())),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
             let (written, filled) = (io.sensor_out.written(), lazy && io.sensor_out.is_filled());
@@ -504,6 +508,9 @@ impl ThreadRunner {
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
             b.prepare_loans(&mut self.pubs);
+            let reclaim = b
+                .loaned_publisher(CO, &self.pubs)
+                .map(|p| move || p.reclaim());
             let [ci_own, co_own, si_own, so_own] = &mut b.edge;
             let ci = input_of(b.direct_in[CI], ci_own, &self.subs);
             let si = input_of(b.direct_in[SI], si_own, &self.subs);
@@ -521,7 +528,8 @@ impl ThreadRunner {
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 sensor_out: so,
-                control_out: EdgeOut::with_previous(co, co_previous),
+                control_out: EdgeOut::with_previous(co, co_previous)
+                    .on_first_write(reclaim.as_ref().map(|f| f as &dyn Fn())),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
             let (written, filled) = (io.control_out.written(), lazy && io.control_out.is_filled());

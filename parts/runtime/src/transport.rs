@@ -201,7 +201,9 @@ impl EdgeNode {
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(width.max(1))
-            .max_loaned_samples(2)
+            // One loan at a time is all an edge needs (the next one is loaned after the send),
+            // and it is what makes `reclaim` allocate nothing.
+            .max_loaned_samples(1)
             .create()
             .map_err(|e| setup("publisher", name, e))?;
         let _ = publisher.update_connections();
@@ -445,6 +447,22 @@ impl EdgePublisher {
         };
         sample.send().map_err(|e| self.send_error(e))?;
         Ok(())
+    }
+
+    /// Takes back the chunks subscribers returned since the last loan or send, which iceoryx2
+    /// otherwise does in the next `send`. Meant for while this publisher's one loan is held
+    /// (a [`Loan`] from it lives): iceoryx2 0.10's loan takes back returned chunks first and
+    /// only then checks the number of loans, so with the one permitted loan held the attempt
+    /// fails with `ExceedsMaxLoans` having allocated nothing. (Without a loan held it would
+    /// loan a chunk and drop it again: harmless, only slower.)
+    ///
+    /// Why: taking a returned chunk back reads a cache line the consumer's core wrote last. A
+    /// hand-written publisher pays that in its loan, before it writes its output; the runtime
+    /// calls this at the module's first write, so the framework pays it at the same place
+    /// rather than in the send after the module (`mca bench edge`, docs/mca-runtime.md).
+    #[inline]
+    pub fn reclaim(&self) {
+        let _ = self.publisher.loan_slice_uninit(1);
     }
 
     /// Loans a sample filled with `current`, for a module to write in place. Runs before the
@@ -801,6 +819,49 @@ mod tests {
         assert!(l.out_parts().1.is_none());
         assert_eq!(l.values(), [1.0, 2.0, 3.0]);
         drop((l, q, sub, p, node));
+        t.remove_idle_leftovers();
+    }
+
+    #[test]
+    fn reclaim_with_the_loan_held_allocates_nothing_and_loses_no_chunk() {
+        let prefix = format!("mca-ut-reclaim-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let node = t.node("reclaim-test").expect("node");
+        for w in [1, EAGER_FILL_MAX + 36] {
+            let name = format!("reclaim{w}");
+            let mut p = node.publisher(&name, w).expect("publisher");
+            let mut sub = node.subscriber(&name).expect("subscriber");
+            let _ = p.publisher.update_connections();
+            let mut keep = vec![0.0; w];
+            let mut l = p.loan(&vec![0.0; w]).expect("a loan");
+            // Far more rounds than the publisher has chunks: a reclaim that kept or leaked a
+            // chunk would run the loans dry.
+            for round in 1..=2000u64 {
+                p.reclaim();
+                p.reclaim();
+                // The one loan is still the only one: a second cannot be had.
+                assert!(
+                    matches!(
+                        p.publisher.loan_slice_uninit(1),
+                        Err(iceoryx2::port::LoanError::ExceedsMaxLoans)
+                    ),
+                    "round {round}"
+                );
+                let (dst, previous) = l.out_parts();
+                let mut e = EdgeOut::with_previous(dst, previous);
+                e.set(0, round as f64);
+                l.mark_filled();
+                l = p
+                    .send_loan(l, round, 0, &mut keep)
+                    .expect("sent")
+                    .unwrap_or_else(|| panic!("no next loan in round {round}, width {w}"));
+                let got = received(&mut sub);
+                assert_eq!(got.first().copied(), Some(round as f64), "width {w}");
+                assert_eq!(got.len(), w);
+            }
+            drop((l, sub, p));
+        }
+        drop(node);
         t.remove_idle_leftovers();
     }
 }
