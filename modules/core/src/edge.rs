@@ -282,8 +282,8 @@ impl<'a> EdgeOut<'a> {
     /// runtime hands its publisher's upkeep over this way: work that a hand-written publisher
     /// does in its loan, between reading its input and writing its output, lands at the same
     /// place instead of in the send after the module.
-    pub fn on_first_write(mut self, f: Option<&'a dyn Fn()>) -> EdgeOut<'a> {
-        self.first_write = f;
+    pub fn on_first_write<F: Fn()>(mut self, f: Option<&'a F>) -> EdgeOut<'a> {
+        self.first_write = f.map(|f| f as &dyn Fn());
         self
     }
 

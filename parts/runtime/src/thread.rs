@@ -481,7 +481,7 @@ impl ThreadRunner {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 control_in: EdgeIn::new(ci, &b.stale[CI]),
                 sensor_out: EdgeOut::with_previous(so, so_previous)
-                    .on_first_write(reclaim.as_ref().map(|f| f as &dyn Fn())),
+                    .on_first_write(reclaim.as_ref()),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.sense(&cycle, &mut io)));
             let (written, filled) = (io.sensor_out.written(), lazy && io.sensor_out.is_filled());
@@ -529,7 +529,7 @@ impl ThreadRunner {
                 sensor_in: EdgeIn::new(si, &b.stale[SI]),
                 sensor_out: so,
                 control_out: EdgeOut::with_previous(co, co_previous)
-                    .on_first_write(reclaim.as_ref().map(|f| f as &dyn Fn())),
+                    .on_first_write(reclaim.as_ref()),
             };
             let r = catch_unwind(AssertUnwindSafe(|| m.module.control(&cycle, &mut io)));
             let (written, filled) = (io.control_out.written(), lazy && io.control_out.is_filled());
