@@ -613,6 +613,12 @@ impl EdgeSubscriber {
         }
         match self.subscriber.receive() {
             Ok(Some(s)) => {
+                // The first reads of a sample miss the cache (the producer wrote it on the other
+                // core), and the runtime reads its header long before the module reads its values:
+                // asked for together now, the misses overlap instead of following each other.
+                prefetch(s.header());
+                prefetch(s.user_header());
+                prefetch(s.payload().as_ptr());
                 self.previous = self.latest.replace(s);
                 Ok(true)
             }
@@ -660,6 +666,19 @@ impl EdgeSubscriber {
     pub fn name(&self) -> &str {
         &self.name
     }
+}
+
+/// Asks the CPU to bring the cache line at `p` into this core's cache, without waiting for it.
+/// A hint: it never faults, whatever the address.
+#[inline(always)]
+fn prefetch<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally and cannot fault.
+    unsafe {
+        core::arch::x86_64::_mm_prefetch::<{ core::arch::x86_64::_MM_HINT_T0 }>(p.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 /// Watches the process behind a pid through a pidfd, which turns readable when the process
