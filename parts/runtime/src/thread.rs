@@ -643,7 +643,13 @@ impl ThreadRunner {
             if !in_place && let (Some(from), Some(to)) = (from, dst.get_mut(r.dst..r.dst + r.len)) {
                 to.copy_from_slice(from);
             }
-            if let Some(st) = stale.get_mut(r.dst..r.dst + r.len) {
+            // Only this run writes these flags (an input element has one source, the config
+            // check refuses two), so they are all alike: when the first already says so, the
+            // rest do too. Freshness rarely changes, and a wide edge's flags are hundreds of
+            // bytes to rewrite on the path from arrival to reaction.
+            if let Some(st) = stale.get_mut(r.dst..r.dst + r.len)
+                && st.first() != Some(&!fresh)
+            {
                 st.fill(!fresh);
             }
         }
