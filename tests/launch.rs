@@ -538,6 +538,22 @@ fn bench_edge_refuses_a_pin_that_is_not_two_cpus() {
     }
 }
 
+/// A `--bytes` size that is not whole f64 elements, or beyond what the bench modules take, is
+/// refused before anything starts.
+#[test]
+fn bench_edge_refuses_a_payload_size_that_is_not_whole_elements() {
+    for bad in ["12", "0", "4096,9", "16777216"] {
+        let out = mca()
+            .args(["bench", "edge", "--bytes", bad])
+            .output()
+            .expect("mca bench");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--bytes"), "{bad}: {err}");
+        assert!(out.stdout.is_empty(), "{bad}: nothing measured");
+    }
+}
+
 /// A part run by hand as the only one of its prefix, and an admin tool still watching when the
 /// launcher has stopped every part: whoever leaves last removes the prefix's iceoryx2 files.
 #[test]

@@ -33,6 +33,32 @@ pub struct Args {
     /// two CPUs this process may use, unpinned if fewer) or `none`.
     #[arg(long, default_value = "auto", value_parser = parse_pin)]
     pin: Pin,
+    /// Payload sizes to measure, in bytes, comma-separated: each a multiple of 8 (whole f64
+    /// elements), 8 B to 8 MiB.
+    #[arg(long, value_delimiter = ',', default_value = "8,4096", value_parser = parse_bytes)]
+    bytes: Vec<usize>,
+}
+
+/// Largest payload of a case: `bench.echo` and `bench.ping` take up to 2^20 elements.
+const MAX_BYTES: usize = 8 << 20;
+
+fn parse_bytes(s: &str) -> Result<usize, String> {
+    let n: usize = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if n == 0 || !n.is_multiple_of(8) || n > MAX_BYTES {
+        return Err(format!(
+            "{n} bytes: a payload is whole f64 elements, a multiple of 8 from 8 to {MAX_BYTES}"
+        ));
+    }
+    Ok(n)
+}
+
+/// A case's name: `8B`, `4KiB`.
+fn case_name(bytes: usize) -> String {
+    if bytes >= 1024 && bytes.is_multiple_of(1024) {
+        format!("{}KiB", bytes / 1024)
+    } else {
+        format!("{bytes}B")
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -203,7 +229,8 @@ impl Block {
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
     let pin = a.pin.resolve()?;
-    for (case, width) in [("8B", 1usize), ("4KiB", 512usize)] {
+    for &bytes in &a.bytes {
+        let (case, width) = (case_name(bytes), bytes / 8);
         let prefix = unique_prefix(&format!("edge{width}"));
         // Alternate baseline and framework block by block, each block with fresh processes
         // and shared memory. On this project's 2-vCPU guests a block's level is set when it
@@ -267,4 +294,28 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(2)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn payload_sizes_are_whole_elements_within_the_modules_limit() {
+        assert_eq!(parse_bytes("8"), Ok(8));
+        assert_eq!(parse_bytes(" 4096"), Ok(4096));
+        assert_eq!(parse_bytes("8388608"), Ok(MAX_BYTES));
+        for bad in ["0", "12", "8388616", "-8", "4k", ""] {
+            assert!(parse_bytes(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn cases_are_named_in_bytes_or_whole_kibibytes() {
+        assert_eq!(case_name(8), "8B");
+        assert_eq!(case_name(4096), "4KiB");
+        assert_eq!(case_name(1000), "1000B");
+        assert_eq!(case_name(1032), "1032B");
+        assert_eq!(case_name(8 << 20), "8192KiB");
+    }
 }

@@ -17,7 +17,7 @@ pub struct Args {
 
 #[derive(clap::Subcommand, Debug)]
 enum Which {
-    /// Ping-pong between two parts through framework modules vs raw iceoryx2 (8 B and 4 KiB).
+    /// Ping-pong between two parts through framework modules vs raw iceoryx2 (8 B and 4 KiB, or `--bytes`).
     Edge(edge::Args),
     /// Lateness and rate of a 1 kHz framework thread vs a bare absolute-deadline loop.
     Cycle(cycle::Args),
