@@ -236,8 +236,8 @@ impl EdgeNode {
 }
 
 /// Edges up to this many elements (512 B) are filled right after each send; larger ones when the
-/// module first writes part of them (see [`Loan`]). Measured at 8 B (eager faster) and 4 KiB
-/// (lazy faster) only: where in between the two meet is a guess.
+/// module first writes part of them (see [`Loan`]). Measured at 8 B (eager faster), 520 B (alike)
+/// and 4 KiB (lazy faster: eager added 40-50 ns a hop, though the fill runs after the send).
 const EAGER_FILL_MAX: usize = 64;
 
 /// Sends one output edge, either by copying values into a fresh sample ([`EdgePublisher::send`])
