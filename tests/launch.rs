@@ -538,19 +538,21 @@ fn bench_edge_refuses_a_pin_that_is_not_two_cpus() {
     }
 }
 
-/// A `--bytes` size that is not whole f64 elements, or beyond what the bench modules take, is
-/// refused before anything starts.
+/// A `--bytes` size of `bench edge` or `bench bridge` that is not whole f64 elements, or beyond
+/// what the bench modules take, is refused before anything starts.
 #[test]
-fn bench_edge_refuses_a_payload_size_that_is_not_whole_elements() {
-    for bad in ["12", "0", "4096,9", "16777216"] {
-        let out = mca()
-            .args(["bench", "edge", "--bytes", bad])
-            .output()
-            .expect("mca bench");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
-        assert!(err.contains("--bytes"), "{bad}: {err}");
-        assert!(out.stdout.is_empty(), "{bad}: nothing measured");
+fn benches_refuse_a_payload_size_that_is_not_whole_elements() {
+    for bench in ["edge", "bridge"] {
+        for bad in ["12", "0", "4096,9", "16777216"] {
+            let out = mca()
+                .args(["bench", bench, "--bytes", bad])
+                .output()
+                .expect("mca bench");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{bench} {bad}: {err}");
+            assert!(err.contains("--bytes"), "{bench} {bad}: {err}");
+            assert!(out.stdout.is_empty(), "{bench} {bad}: nothing measured");
+        }
     }
 }
 

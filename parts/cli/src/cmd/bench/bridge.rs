@@ -17,7 +17,10 @@ use anyhow::Context;
 use mca_runtime::clock::mono_ns;
 use mca_runtime::stats::percentile;
 
-use super::{clean_prefix, emit, paired, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
+use super::{
+    case_name, clean_prefix, emit, paired, parse_bytes, ping_echo_toml, ping_rounds, spawn_peer,
+    unique_prefix,
+};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -38,6 +41,10 @@ pub struct Args {
     /// see what a setting costs in latency; the config's default (2ms) when absent.
     #[arg(long)]
     hot: Option<String>,
+    /// Payload sizes to measure, in bytes, comma-separated: each a multiple of 8 (whole f64
+    /// elements), 8 B to 8 MiB. The throughput target applies to sizes from 64 KiB.
+    #[arg(long, value_delimiter = ',', default_value = "64,65536", value_parser = parse_bytes)]
+    bytes: Vec<usize>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -172,7 +179,8 @@ fn bridged_rounds(
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut all_met = true;
-    for (case, bytes) in [("64B", 64usize), ("64KiB", 65_536usize)] {
+    for &bytes in &a.bytes {
+        let case = case_name(bytes);
         // Alternate baseline and bridge block by block: raw TCP on this guest moves between
         // states (a same-core hand-off of ~2.5 us, ~11 us, an idle-core wake-up of ~35 us one
         // way) within minutes, and only many turns give both sides the same mix.

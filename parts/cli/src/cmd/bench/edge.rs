@@ -8,7 +8,10 @@ use std::time::Duration;
 use mca_runtime::stats::percentile;
 use mca_runtime::{Transport, rawbench};
 
-use super::{clean_prefix, emit, paired, ping_echo_toml, ping_rounds, spawn_peer, unique_prefix};
+use super::{
+    case_name, clean_prefix, emit, paired, parse_bytes, ping_echo_toml, ping_rounds, spawn_peer,
+    unique_prefix,
+};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -37,28 +40,6 @@ pub struct Args {
     /// elements), 8 B to 8 MiB.
     #[arg(long, value_delimiter = ',', default_value = "8,4096", value_parser = parse_bytes)]
     bytes: Vec<usize>,
-}
-
-/// Largest payload of a case: `bench.echo` and `bench.ping` take up to 2^20 elements.
-const MAX_BYTES: usize = 8 << 20;
-
-fn parse_bytes(s: &str) -> Result<usize, String> {
-    let n: usize = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
-    if n == 0 || !n.is_multiple_of(8) || n > MAX_BYTES {
-        return Err(format!(
-            "{n} bytes: a payload is whole f64 elements, a multiple of 8 from 8 to {MAX_BYTES}"
-        ));
-    }
-    Ok(n)
-}
-
-/// A case's name: `8B`, `4KiB`.
-fn case_name(bytes: usize) -> String {
-    if bytes >= 1024 && bytes.is_multiple_of(1024) {
-        format!("{}KiB", bytes / 1024)
-    } else {
-        format!("{bytes}B")
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -294,28 +275,4 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(2)
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn payload_sizes_are_whole_elements_within_the_modules_limit() {
-        assert_eq!(parse_bytes("8"), Ok(8));
-        assert_eq!(parse_bytes(" 4096"), Ok(4096));
-        assert_eq!(parse_bytes("8388608"), Ok(MAX_BYTES));
-        for bad in ["0", "12", "8388616", "-8", "4k", ""] {
-            assert!(parse_bytes(bad).is_err(), "{bad:?}");
-        }
-    }
-
-    #[test]
-    fn cases_are_named_in_bytes_or_whole_kibibytes() {
-        assert_eq!(case_name(8), "8B");
-        assert_eq!(case_name(4096), "4KiB");
-        assert_eq!(case_name(1000), "1000B");
-        assert_eq!(case_name(1032), "1032B");
-        assert_eq!(case_name(8 << 20), "8192KiB");
-    }
 }

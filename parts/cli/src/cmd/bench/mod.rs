@@ -26,7 +26,7 @@ enum Which {
     /// The reader process of `bench blackboard` (started by it).
     #[command(hide = true)]
     BlackboardPeer(blackboard::PeerArgs),
-    /// Ping-pong through two bridges on two simulated hosts vs raw TCP (64 B and 64 KiB).
+    /// Ping-pong through two bridges on two simulated hosts vs raw TCP (64 B and 64 KiB, or `--bytes`).
     Bridge(bridge::Args),
     /// The raw TCP echo peer of `bench bridge` (started by it).
     #[command(hide = true)]
@@ -45,6 +45,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::TcpEcho(a) => bridge::tcp_echo(a),
         Which::Blackboard(a) => blackboard::run(a),
         Which::BlackboardPeer(a) => blackboard::peer(a),
+    }
+}
+
+/// Largest payload of a case: `bench.echo` and `bench.ping` take up to 2^20 elements.
+pub(crate) const MAX_BYTES: usize = 8 << 20;
+
+pub(crate) fn parse_bytes(s: &str) -> Result<usize, String> {
+    let n: usize = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if n == 0 || !n.is_multiple_of(8) || n > MAX_BYTES {
+        return Err(format!(
+            "{n} bytes: a payload is whole f64 elements, a multiple of 8 from 8 to {MAX_BYTES}"
+        ));
+    }
+    Ok(n)
+}
+
+/// A case's name: `8B`, `4KiB`, `64KiB`.
+pub(crate) fn case_name(bytes: usize) -> String {
+    if bytes >= 1024 && bytes.is_multiple_of(1024) {
+        format!("{}KiB", bytes / 1024)
+    } else {
+        format!("{bytes}B")
     }
 }
 
@@ -186,4 +208,29 @@ pub(crate) fn paired(ours: &[f64], baseline: &[f64]) -> Option<f64> {
 /// A unique prefix per benchmark run so concurrent runs never meet.
 pub(crate) fn unique_prefix(what: &str) -> String {
     format!("bench-{what}-{}", std::process::id())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn payload_sizes_are_whole_elements_within_the_modules_limit() {
+        assert_eq!(parse_bytes("8"), Ok(8));
+        assert_eq!(parse_bytes(" 4096"), Ok(4096));
+        assert_eq!(parse_bytes("8388608"), Ok(MAX_BYTES));
+        for bad in ["0", "12", "8388616", "-8", "4k", ""] {
+            assert!(parse_bytes(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn cases_are_named_in_bytes_or_whole_kibibytes() {
+        assert_eq!(case_name(8), "8B");
+        assert_eq!(case_name(4096), "4KiB");
+        assert_eq!(case_name(1000), "1000B");
+        assert_eq!(case_name(1032), "1032B");
+        assert_eq!(case_name(8 << 20), "8192KiB");
+        assert_eq!(case_name(65_536), "64KiB");
+    }
 }
