@@ -527,15 +527,18 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
 #[test]
 fn bench_edge_refuses_a_pin_that_is_not_two_cpus() {
     for bad in ["3", "0,x", "auto,1"] {
-        let out = mca()
-            .args(["bench", "edge", "--pin", bad])
-            .output()
-            .expect("mca bench");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
-        assert!(err.contains("--pin"), "{bad}: {err}");
-        assert!(out.stdout.is_empty(), "{bad}: nothing measured");
+        assert_bench_refuses(&["edge", "--pin", bad], "--pin");
     }
+}
+
+/// `mca bench ARGS` exits with clap's usage error (2), names `flag` in its message and measures
+/// nothing.
+fn assert_bench_refuses(args: &[&str], flag: &str) {
+    let out = mca().arg("bench").args(args).output().expect("mca bench");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(flag), "{args:?}: {err}");
+    assert!(out.stdout.is_empty(), "{args:?}: nothing measured");
 }
 
 /// A `--bytes` size of `bench edge` or `bench bridge` that is not whole f64 elements, or beyond
@@ -544,14 +547,7 @@ fn bench_edge_refuses_a_pin_that_is_not_two_cpus() {
 fn benches_refuse_a_payload_size_that_is_not_whole_elements() {
     for bench in ["edge", "bridge"] {
         for bad in ["12", "0", "4096,9", "16777216"] {
-            let out = mca()
-                .args(["bench", bench, "--bytes", bad])
-                .output()
-                .expect("mca bench");
-            let err = String::from_utf8_lossy(&out.stderr);
-            assert_eq!(out.status.code(), Some(2), "{bench} {bad}: {err}");
-            assert!(err.contains("--bytes"), "{bench} {bad}: {err}");
-            assert!(out.stdout.is_empty(), "{bench} {bad}: nothing measured");
+            assert_bench_refuses(&[bench, "--bytes", bad], "--bytes");
         }
     }
 }
