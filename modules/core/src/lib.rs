@@ -58,6 +58,6 @@ pub use blackboard::{
 };
 pub use bytemuck;
 pub use edge::{EdgeIn, EdgeKind, EdgeOut, EdgeSpec, ElementSpec, Interface};
-pub use module::{ControlIo, Cycle, Module, ModuleError, SenseIo};
+pub use module::{ControlIo, Cycle, Module, ModuleError, Passes, SenseIo};
 pub use param::{ParamError, ParamKind, ParamSet, ParamSpec, ParamValue};
 pub use registry::{BuildError, ModuleDescriptor, Registry, RegistryError, near_names};

@@ -65,6 +65,29 @@ impl ModuleError {
     }
 }
 
+/// Which of the two passes of a cycle a module takes part in ([`Module::passes`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Passes {
+    /// `sense` and `control`, the default.
+    #[default]
+    Both,
+    /// Only `sense`: the module has no control output.
+    Sense,
+    /// Only `control`: the module has no sensor output.
+    Control,
+}
+
+impl Passes {
+    /// True when the runtime calls `sense`.
+    pub fn sense(self) -> bool {
+        self != Passes::Control
+    }
+    /// True when the runtime calls `control`.
+    pub fn control(self) -> bool {
+        self != Passes::Sense
+    }
+}
+
 /// A controller module: the user trait of the framework.
 ///
 /// Every hook has a default, so a module implements only what it needs. Hooks run on the module's
@@ -90,6 +113,17 @@ pub trait Module: Send {
     /// text interface keep the default, which refuses.
     fn request(&mut self, _text: &str) -> Result<String, ModuleError> {
         Err(ModuleError::failed("this module takes no requests"))
+    }
+
+    /// The passes this module implements; the runtime calls only those. A pass left out costs
+    /// nothing in the cycle, which counts where a sample's way through a part is a few hundred
+    /// nanoseconds (an input-triggered relay, a driver). A module that leaves out `sense` takes
+    /// all its inputs at its `control` call and must have no sensor output; one that leaves out
+    /// `control` must have no control output (the config check refuses either). Called once after
+    /// construction; the answer must not change. A module that wraps another one answers for
+    /// both: keep the default unless the wrapper, too, leaves the pass out.
+    fn passes(&self) -> Passes {
+        Passes::Both
     }
 
     /// Computes the sensor output from the sensor input. Runs every cycle, lower modules first.

@@ -54,6 +54,10 @@ impl Module for Echo {
             .sensor_out(EdgeSpec::indexed("d", self.width))
     }
 
+    fn passes(&self) -> Passes {
+        Passes::Sense
+    }
+
     fn sense(&mut self, _c: &Cycle, io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
         io.sensor_out.copy_from(io.control_in.values());
         Ok(())
@@ -109,6 +113,10 @@ impl Module for Ping {
         Interface::new()
             .sensor_in(EdgeSpec::indexed("d", self.width))
             .control_out(EdgeSpec::indexed("d", self.width))
+    }
+
+    fn passes(&self) -> Passes {
+        Passes::Control
     }
 
     fn control(&mut self, _c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {

@@ -603,13 +603,29 @@ fn check_module(
     if !params_ok {
         return None;
     }
-    let interface = match ck.registry.build(raw.type_name.get_ref(), &params) {
-        Ok(module) => module.interface(),
+    let (interface, passes) = match ck.registry.build(raw.type_name.get_ref(), &params) {
+        Ok(module) => (module.interface(), module.passes()),
         Err(e) => {
             ck.invalid(m.loc.clone(), format!("module '{}': {e}", m.name));
             return None;
         }
     };
+    // An output of a pass the runtime never calls would never be written: a module bug, told
+    // here rather than seen as an input that is stale for ever.
+    for (runs, kind, pass) in [
+        (passes.sense(), EdgeKind::SensorOut, "sense"),
+        (passes.control(), EdgeKind::ControlOut, "control"),
+    ] {
+        if !runs && interface.edge(kind).width() > 0 {
+            ck.invalid(
+                m.loc.clone(),
+                format!(
+                    "module '{}': type '{}' leaves out the {pass} pass but declares a {kind} edge",
+                    m.name, desc.type_name
+                ),
+            );
+        }
+    }
     for kind in EdgeKind::ALL {
         let edge = interface.edge(kind);
         // A set, not a scan of the elements before: edges of thousands of elements (a tactile

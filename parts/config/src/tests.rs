@@ -296,6 +296,81 @@ fn a_module_type_that_names_an_element_twice_is_refused() {
     );
 }
 
+/// A module type that leaves out one pass: `passes` as given, and the edges of `iface`.
+struct LeavesOut(mca_core::Passes, fn() -> mca_core::Interface);
+
+impl mca_core::Module for LeavesOut {
+    fn interface(&self) -> mca_core::Interface {
+        (self.1)()
+    }
+    fn passes(&self) -> mca_core::Passes {
+        self.0
+    }
+}
+
+#[test]
+fn a_module_type_without_the_pass_that_writes_an_output_is_refused() {
+    use mca_core::{EdgeSpec, Interface, ModuleDescriptor, Passes};
+    let mut r = registry();
+    let types = [
+        ModuleDescriptor {
+            type_name: "test.control_only",
+            doc: "leaves out sense, declares a sensor output",
+            params: vec![],
+            build: |_| {
+                Ok(Box::new(LeavesOut(Passes::Control, || {
+                    Interface::new().sensor_out(EdgeSpec::new(["x"]))
+                })))
+            },
+        },
+        ModuleDescriptor {
+            type_name: "test.sense_only",
+            doc: "leaves out control, declares a control output",
+            params: vec![],
+            build: |_| {
+                Ok(Box::new(LeavesOut(Passes::Sense, || {
+                    Interface::new().control_out(EdgeSpec::new(["u"]))
+                })))
+            },
+        },
+        ModuleDescriptor {
+            type_name: "test.fine",
+            doc: "leaves out control, has only inputs and a sensor output",
+            params: vec![],
+            build: |_| {
+                Ok(Box::new(LeavesOut(Passes::Sense, || {
+                    Interface::new()
+                        .control_in(EdgeSpec::new(["c"]))
+                        .sensor_out(EdgeSpec::new(["x"]))
+                })))
+            },
+        },
+    ];
+    for d in types {
+        r.register(d).unwrap();
+    }
+    let extra = "[modules.c]\ntype = \"test.control_only\"\npart = \"a\"\n[modules.s]\ntype = \"test.sense_only\"\npart = \"a\"\n";
+    let text = load_str("t.toml", &format!("{BASE}{extra}"), &r)
+        .expect_err("refused")
+        .to_string();
+    for (m, ty, pass, kind) in [
+        ("c", "test.control_only", "sense", "sensor_out"),
+        ("s", "test.sense_only", "control", "control_out"),
+    ] {
+        let at = format!("t.toml:{}:", line_of(extra, &format!("[modules.{m}]")));
+        let what = format!(
+            "module '{m}': type '{ty}' leaves out the {pass} pass but declares a {kind} edge"
+        );
+        assert!(
+            text.lines()
+                .any(|l| l.starts_with(&at) && l.ends_with(&what)),
+            "{at} {what} in {text}"
+        );
+    }
+    let extra = "[modules.f]\ntype = \"test.fine\"\npart = \"a\"\n";
+    assert!(load_str("t.toml", &format!("{BASE}{extra}"), &r).is_ok());
+}
+
 #[test]
 fn a_wide_edge_of_distinct_names_is_accepted() {
     // 65 536 elements: the benchmark's 512 KiB sample. Its names are all distinct and accepted.

@@ -8,7 +8,9 @@ use std::sync::{Arc, Mutex, TryLockError};
 use std::time::Duration;
 
 use mca_config::{ErrorPolicy, Trigger};
-use mca_core::{ControlIo, Cycle, EdgeIn, EdgeKind, EdgeOut, ModuleError, ParamValue, SenseIo};
+use mca_core::{
+    ControlIo, Cycle, EdgeIn, EdgeKind, EdgeOut, ModuleError, ParamValue, Passes, SenseIo,
+};
 
 use crate::clock::{mono_ns, pin_to_cpu, set_fifo_priority, set_low_timer_slack, sleep_until};
 use crate::stats::ThreadStats;
@@ -87,6 +89,8 @@ pub struct ThreadRunner {
     params_changed: bool,
     /// Per module: sensor-input runs, control-input runs, control-input runs from this thread.
     run_sets: Vec<[Vec<InputRun>; 3]>,
+    /// Per module: the passes it implements ([`mca_core::Module::passes`], asked once).
+    passes: Vec<Passes>,
 }
 
 impl ThreadRunner {
@@ -131,9 +135,11 @@ impl ThreadRunner {
                 ]
             })
             .collect();
+        let passes = plan.modules.iter().map(|m| m.module.passes()).collect();
         Ok((
             ThreadRunner {
                 skip: vec![false; plan.modules.len()],
+                passes,
                 boards,
                 params_changed: true,
                 run_sets,
@@ -459,6 +465,9 @@ impl ThreadRunner {
         self.skip.fill(false);
         for oi in 0..self.plan.sense_order.len() {
             let li = self.plan.sense_order[oi];
+            if !self.passes[li].sense() {
+                continue;
+            }
             // sense() reads the control input too: bring both up to date.
             self.gather(li, EdgeKind::SensorIn, now, false);
             self.gather(li, EdgeKind::ControlIn, now, false);
@@ -500,11 +509,17 @@ impl ThreadRunner {
         }
         for oi in 0..self.plan.control_order.len() {
             let li = self.plan.control_order[oi];
-            if self.skip[li] {
+            if self.skip[li] || !self.passes[li].control() {
                 continue;
             }
-            // Commands of upper modules of this thread were produced in this control pass.
-            self.gather(li, EdgeKind::ControlIn, now, true);
+            if self.passes[li].sense() {
+                // Commands of upper modules of this thread were produced in this control pass.
+                self.gather(li, EdgeKind::ControlIn, now, true);
+            } else {
+                // No sense pass took this module's inputs: all of them now.
+                self.gather(li, EdgeKind::SensorIn, now, false);
+                self.gather(li, EdgeKind::ControlIn, now, false);
+            }
             let m = &mut self.plan.modules[li];
             let b = &mut self.bufs[li];
             b.prepare_loans(&mut self.pubs);
