@@ -356,6 +356,17 @@ impl<'a> EdgeOut<'a> {
         self.values
     }
 
+    /// Sets every element to `f(index)`. The whole edge is overwritten, so a wide edge whose
+    /// loan was not filled yet is never filled: `values_mut` must bring the previous values in
+    /// first, since the module may write only some of them.
+    pub fn write_all(&mut self, mut f: impl FnMut(usize) -> f64) {
+        self.begin_write();
+        self.previous = None;
+        for (i, v) in self.values.iter_mut().enumerate() {
+            *v = f(i);
+        }
+    }
+
     /// Copies `src` into the start of the edge (as many elements as fit).
     pub fn copy_from(&mut self, src: &[f64]) {
         self.begin_write();
@@ -398,6 +409,17 @@ mod tests {
 
         let mut fresh = [f64::NAN; 3];
         let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
+        let mut order = Vec::new();
+        e.write_all(|i| {
+            order.push(i);
+            10.0 + i as f64
+        });
+        assert!(e.is_filled() && e.written());
+        assert_eq!(order, [0, 1, 2], "one call per element, in order");
+        assert_eq!(fresh, [10.0, 11.0, 12.0], "a whole write needs no fill");
+
+        let mut fresh = [f64::NAN; 3];
+        let mut e = EdgeOut::with_previous(&mut fresh, Some(&previous));
         e.copy_from(&[5.0]);
         assert_eq!(fresh, [5.0, 2.0, 3.0], "a short copy keeps the rest");
 
@@ -431,6 +453,7 @@ mod tests {
             (|e: &mut EdgeOut| e.set(2, 1.0)) as fn(&mut EdgeOut),
             |e| e.values_mut()[0] = 1.0,
             |e| e.copy_from(&[1.0, 1.0, 1.0]),
+            |e| e.write_all(|_| 1.0),
         ] {
             calls.set(0);
             let mut v = [0.0; 3];

@@ -137,12 +137,10 @@ impl Module for Ping {
         }
         if self.sent.is_none() && (self.rounds == 0 || self.seq < self.rounds) {
             self.seq += 1;
-            let out = io.control_out.values_mut();
-            out[0] = self.seq as f64;
+            let seq = self.seq as f64;
             // Touch the whole payload so a wide sample costs what it would in real use.
-            for (i, v) in out.iter_mut().enumerate().skip(1) {
-                *v = i as f64;
-            }
+            io.control_out
+                .write_all(|i| if i == 0 { seq } else { i as f64 });
             self.sent = Some(Instant::now());
         }
         Ok(())
