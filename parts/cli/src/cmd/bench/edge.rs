@@ -22,8 +22,10 @@ pub struct Args {
     #[arg(long, default_value_t = 40_000)]
     rounds: usize,
     /// Blocks per case: baseline and framework take turns this many times, each block with
-    /// fresh peer processes, so a change in machine load between blocks hits both alike.
-    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u16).range(1..))]
+    /// fresh peer processes, so a change in machine load between blocks hits both alike. Many
+    /// short blocks rather than a few long ones: a block's speed level is set when it starts,
+    /// and one slow block among 40 moved a side's pooled p99 by up to a third.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u16).range(1..))]
     blocks: u16,
     /// Milliseconds after the first answer of every block whose round trips are discarded
     /// (startup of the peers), before the warmup.
