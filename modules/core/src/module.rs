@@ -120,8 +120,8 @@ pub trait Module: Send {
     /// nanoseconds (an input-triggered relay, a driver). A module that leaves out `sense` takes
     /// all its inputs at its `control` call and must have no sensor output; one that leaves out
     /// `control` must have no control output (the config check refuses either). Called once after
-    /// construction; the answer must not change. A module that wraps another one answers for
-    /// both: keep the default unless the wrapper, too, leaves the pass out.
+    /// construction; the answer must not change. A module that wraps another keeps the default
+    /// unless neither it nor the module it wraps does anything in the pass it leaves out.
     fn passes(&self) -> Passes {
         Passes::Both
     }
