@@ -47,6 +47,10 @@ pub fn descriptor() -> ModuleDescriptor {
 }
 
 impl Module for Pid {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Control
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .control_in(EdgeSpec::default().with("setpoint", "m"))

@@ -64,6 +64,10 @@ pub fn descriptor() -> ModuleDescriptor {
 }
 
 impl Module for Plant {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .control_in(EdgeSpec::default().with("force", "N"))

@@ -184,6 +184,10 @@ const LIVE: usize = 15;
 const CONTACTS: usize = 7;
 
 impl Module for FromTactileModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(TACTILE_IN))
@@ -281,6 +285,10 @@ impl FromHandwritingModule {
 const HANDWRITING_IN: [&str; 5] = ["class_id", "score", "seq", "points", "strokes"];
 
 impl Module for FromHandwritingModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(HANDWRITING_IN))

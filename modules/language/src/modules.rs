@@ -356,6 +356,10 @@ fn finite(v: f64) -> f64 {
 }
 
 impl Module for DfaModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Control
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(DFA_IN))
@@ -690,6 +694,10 @@ impl ContactsInput {
 }
 
 impl Module for DirectModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Control
+    }
+
     fn interface(&self) -> Interface {
         let mut names = Vec::new();
         for f in Finger::ALL {

@@ -165,6 +165,10 @@ fn estimator_params(p: &ParamSet) -> Result<EstimatorParams, mca_core::ParamErro
 }
 
 impl Module for IntentionModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(PERCEPT_ELEMENTS))
@@ -503,6 +507,10 @@ fn build_human_sim(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
 }
 
 impl Module for HumanSim {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new().sensor_out(EdgeSpec::new(PERCEPT_ELEMENTS))
     }
@@ -628,6 +636,10 @@ fn build_pdfi_replay(p: &ParamSet) -> Result<Box<dyn Module>, BuildError> {
 }
 
 impl Module for PdfiReplay {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         let mut out = pdfi_edge(&self.tables);
         out.elements

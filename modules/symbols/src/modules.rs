@@ -169,6 +169,10 @@ impl Handwriting {
 }
 
 impl Module for Handwriting {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(EdgeSpec::new(["x", "y", "pressure", "touching"]))

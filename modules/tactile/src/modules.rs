@@ -285,6 +285,10 @@ fn sensor_spec(g: &Geometry) -> EdgeSpec {
 }
 
 impl Module for SensorModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         let i = Interface::new().sensor_out(sensor_spec(&self.geometry));
         if self.use_board {
@@ -531,6 +535,10 @@ fn tracker_params(p: &ParamSet) -> Result<TrackerParams, mca_core::ParamError> {
 }
 
 impl Module for ContactsModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(sensor_spec(&self.geometry))
@@ -807,6 +815,10 @@ impl RecognizerModule {
 }
 
 impl Module for RecognizerModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .sensor_in(contact_spec(self.n))

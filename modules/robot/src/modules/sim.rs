@@ -17,6 +17,10 @@ struct SimModule {
 }
 
 impl Module for SimModule {
+    fn passes(&self) -> mca_core::Passes {
+        mca_core::Passes::Sense
+    }
+
     fn interface(&self) -> Interface {
         Interface::new()
             .control_in(setpoints_spec())
