@@ -2,11 +2,13 @@
 //! sense pass still sees this cycle's inputs at its `control` call: the sensor values its lower
 //! neighbour sensed and the command its upper neighbour gave in this very cycle.
 
-use std::collections::HashMap;
+mod common;
+
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use common::ById;
 use mca_core::*;
 use mca_runtime::{RunOptions, run_part};
 
@@ -20,20 +22,7 @@ struct Seen {
     not_current: u64,
 }
 
-static SEEN: Mutex<Option<HashMap<i64, Seen>>> = Mutex::new(None);
-
-fn with_seen(id: i64, f: impl FnOnce(&mut Seen)) {
-    if let Ok(mut g) = SEEN.lock() {
-        f(g.get_or_insert_with(HashMap::new).entry(id).or_default());
-    }
-}
-
-fn seen(id: i64) -> Seen {
-    SEEN.lock()
-        .ok()
-        .and_then(|g| g.as_ref().and_then(|m| m.get(&id).cloned()))
-        .unwrap_or_default()
-}
+static SEEN: ById<Seen> = ById::new();
 
 /// Senses the cycle count + 1; leaves out `control`.
 struct Low(i64);
@@ -50,7 +39,7 @@ impl Module for Low {
         Ok(())
     }
     fn control(&mut self, _c: &Cycle, _io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
-        with_seen(self.0, |s| s.wrong_calls += 1);
+        SEEN.with(self.0, |s| s.wrong_calls += 1);
         Ok(())
     }
 }
@@ -81,7 +70,7 @@ impl Module for Mid {
         Passes::Control
     }
     fn sense(&mut self, _c: &Cycle, _io: &mut SenseIo<'_>) -> Result<(), ModuleError> {
-        with_seen(self.0, |s| s.wrong_calls += 1);
+        SEEN.with(self.0, |s| s.wrong_calls += 1);
         Ok(())
     }
     fn control(&mut self, c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
@@ -91,7 +80,7 @@ impl Module for Mid {
             && !io.sensor_in.is_stale(0)
             && !io.control_in.is_stale(0);
         if c.count > 0 {
-            with_seen(self.0, |s| {
+            SEEN.with(self.0, |s| {
                 s.current += u64::from(current);
                 s.not_current += u64::from(!current);
             });
@@ -168,7 +157,7 @@ to = "mid.control_in"
         t.remove_idle_leftovers();
     }
     assert!(!r.failed);
-    let s = seen(id);
+    let s = SEEN.get(id);
     assert_eq!(s.wrong_calls, 0, "no call of a pass left out: {s:?}");
     assert!(s.current > 20, "mid ran with this cycle's inputs: {s:?}");
     assert_eq!(s.not_current, 0, "and never with older ones: {s:?}");

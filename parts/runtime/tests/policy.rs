@@ -3,29 +3,25 @@
 //! part in order and reports it failed (the launcher's restart policy then applies; the restart
 //! itself is in the system tests). The part runs in this process through [`run_part`].
 
-use std::collections::HashMap;
+mod common;
+
 use std::sync::Arc;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use common::ById;
 use mca_core::*;
 use mca_runtime::{RunOptions, run_part};
 
 /// Healthy cycles each module instance saw, by its `id` parameter (tests run in parallel).
-static SEEN: Mutex<Option<HashMap<i64, u64>>> = Mutex::new(None);
+static SEEN: ById<u64> = ById::new();
 
 fn bump(id: i64) {
-    if let Ok(mut g) = SEEN.lock() {
-        *g.get_or_insert_with(HashMap::new).entry(id).or_default() += 1;
-    }
+    SEEN.with(id, |n| *n += 1);
 }
 
 fn seen(id: i64) -> u64 {
-    SEEN.lock()
-        .ok()
-        .and_then(|g| g.as_ref().and_then(|m| m.get(&id).copied()))
-        .unwrap_or(0)
+    SEEN.get(id)
 }
 
 /// Fails from cycle `from` on: a panic (`mode = "panic"`), an error (`"error"`) or a fatal

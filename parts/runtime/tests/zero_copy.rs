@@ -3,11 +3,13 @@
 //! inputs go stale when the producing part stops, and the admin snapshot shows the values.
 //! Two parts run in this process through [`run_part`], over iceoryx2 as between processes.
 
-use std::collections::HashMap;
+mod common;
+
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use common::ById;
 use mca_core::*;
 use mca_runtime::{RunOptions, ThreadShared, run_part};
 
@@ -24,20 +26,7 @@ struct Seen {
     lost_answer: u64,
 }
 
-static SEEN: Mutex<Option<HashMap<i64, Seen>>> = Mutex::new(None);
-
-fn with_seen(id: i64, f: impl FnOnce(&mut Seen)) {
-    if let Ok(mut g) = SEEN.lock() {
-        f(g.get_or_insert_with(HashMap::new).entry(id).or_default());
-    }
-}
-
-fn seen(id: i64) -> Seen {
-    SEEN.lock()
-        .ok()
-        .and_then(|g| g.as_ref().and_then(|m| m.get(&id).cloned()))
-        .unwrap_or_default()
-}
+static SEEN: ById<Seen> = ById::new();
 
 /// Writes its cycle count to element 0 every cycle and 42 to element 1 only in its first cycle:
 /// element 1 must survive every later send. Reads the sink's answer on its control input.
@@ -60,7 +49,7 @@ impl Module for Source {
         // answers carrying a count must carry element 1 too.
         if !io.control_in.is_stale(0) && io.control_in.get(0) > 0.0 {
             let ok = io.control_in.get(1) == 7.0;
-            with_seen(self.id, |s| {
+            SEEN.with(self.id, |s| {
                 s.answers += 1;
                 s.lost_answer += u64::from(!ok);
             });
@@ -85,7 +74,7 @@ impl Module for Sink {
     fn control(&mut self, _c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let fresh = !io.sensor_in.is_stale(0);
         let (count, one) = (io.sensor_in.get(0), io.sensor_in.get(1));
-        with_seen(self.id, |s| {
+        SEEN.with(self.id, |s| {
             if fresh {
                 s.fresh += 1;
                 s.lost_once_written += u64::from(one != 42.0);
@@ -203,7 +192,7 @@ fn run(
 
 fn check(id: i64, sink_cycle: &str) {
     let snap = run(id, sink_cycle, 300, 900);
-    let s = seen(id);
+    let s = SEEN.get(id);
     assert!(s.fresh > 20, "the sink saw the source: {s:?}");
     assert_eq!(
         s.lost_once_written, 0,
