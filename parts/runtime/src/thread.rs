@@ -634,7 +634,7 @@ impl ThreadRunner {
                     // A bridge flags values of an unreachable producer: stale at once.
                     let mut stamp = self.subs[i]
                         .header()
-                        .filter(|h| h.flags & EdgeHeader::STALE == 0)
+                        .filter(|h| h.flags() & EdgeHeader::STALE == 0)
                         .map_or(0, |h| h.stamp_ns);
                     // Older than three producer cycles: stale already if the producing
                     // process has exited (a killed part), not only after the timeout.

@@ -18,26 +18,57 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
 
-/// Sequence number and producer timestamp of every sample.
+/// Producer timestamp, sequence number and producer of every sample, 16 bytes: with iceoryx2's
+/// own 48-byte chunk header that is one cache line, and the payload starts on the next one
+/// (see [`PAYLOAD_ALIGN`]).
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
 pub struct EdgeHeader {
-    /// Counts samples of this edge from 1.
-    pub seq: u64,
     /// CLOCK_MONOTONIC of the producer's cycle, in ns (one clock for all parts of a host).
     pub stamp_ns: u64,
-    /// [`EdgeHeader::STALE`]: the values are the last known ones of a producer that is gone
-    /// (set by a bridge whose link dropped), so consumers mark them stale at once.
-    pub flags: u64,
-    /// Process id of the publisher, so a consumer can tell a producer that is late from one
-    /// that is gone ([`EdgeSubscriber::producer_gone`]).
-    pub pid: u64,
+    /// Counts samples of this edge from 1, wrapping at 2^32: readers only compare it with the
+    /// one they saw last.
+    pub seq: u32,
+    /// The publisher's process id in the low [`PID_BITS`] bits (0: unknown), flags above.
+    pid_flags: u32,
 }
 
+/// Bits of [`EdgeHeader`]'s process id: Linux pids stay below 2^22 (`PID_MAX_LIMIT`).
+const PID_BITS: u32 = 24;
+
 impl EdgeHeader {
-    /// The producer is unreachable; do not trust these values.
+    /// The producer is unreachable; do not trust these values (set by a bridge whose link
+    /// dropped), so consumers mark them stale at once.
     pub const STALE: u64 = 1;
+
+    /// A header; `flags` keeps its low 8 bits, a pid that does not fit counts as unknown.
+    pub fn new(seq: u32, stamp_ns: u64, flags: u64, pid: u32) -> EdgeHeader {
+        let pid = if pid < 1 << PID_BITS { pid } else { 0 };
+        EdgeHeader {
+            stamp_ns,
+            seq,
+            pid_flags: pid | (((flags & 0xff) as u32) << PID_BITS),
+        }
+    }
+
+    /// The header's flags ([`EdgeHeader::STALE`]).
+    pub fn flags(&self) -> u64 {
+        u64::from(self.pid_flags >> PID_BITS)
+    }
+
+    /// Process id of the publisher (0: unknown), so a consumer can tell a producer that is late
+    /// from one that is gone ([`EdgeSubscriber::producer_gone`]).
+    pub fn pid(&self) -> u32 {
+        self.pid_flags & ((1 << PID_BITS) - 1)
+    }
 }
+
+/// Payload alignment of every edge service: a payload starts on a cache line of its own, and
+/// no two chunks share a line. Unaligned, iceoryx2 packs 88-byte chunks of an 8-byte edge back
+/// to back, so a sample spanned two or three lines, one of them shared with the chunk loaned
+/// next: the producer's loan, right after its send, wrote the line the consumer was about to
+/// read.
+pub const PAYLOAD_ALIGN: usize = 64;
 
 /// A transport failure, with the service it concerns.
 #[derive(Debug, thiserror::Error)]
@@ -187,6 +218,10 @@ impl EdgeNode {
             .service_builder(&sn)
             .publish_subscribe::<[f64]>()
             .user_header::<EdgeHeader>()
+            .payload_alignment(
+                Alignment::new(PAYLOAD_ALIGN)
+                    .ok_or_else(|| setup("payload alignment", name, PAYLOAD_ALIGN))?,
+            )
             .enable_safe_overflow(true)
             .subscriber_max_buffer_size(1)
             .history_size(1)
@@ -211,7 +246,7 @@ impl EdgeNode {
             publisher,
             name: name.to_string(),
             seq: 0,
-            pid: u64::from(std::process::id()),
+            pid: std::process::id(),
             lent: Rc::new(Cell::new(false)),
         })
     }
@@ -246,8 +281,8 @@ const EAGER_FILL_MAX: usize = 64;
 pub struct EdgePublisher {
     publisher: Publisher<ipc::Service, [f64], EdgeHeader>,
     name: String,
-    seq: u64,
-    pid: u64,
+    seq: u32,
+    pid: u32,
     /// Set while a loan from [`EdgePublisher::send_loan`] stands for the sample sent last (not
     /// yet filled): this publisher must loan nothing else then, or the chunk those values are
     /// in could be handed out and overwritten.
@@ -357,13 +392,8 @@ impl EdgePublisher {
     /// The header of the next sample sent: the next sequence number, this process's pid.
     #[inline]
     fn next_header(&mut self, stamp_ns: u64, flags: u64) -> EdgeHeader {
-        self.seq += 1;
-        EdgeHeader {
-            seq: self.seq,
-            stamp_ns,
-            flags,
-            pid: self.pid,
-        }
+        self.seq = self.seq.wrapping_add(1);
+        EdgeHeader::new(self.seq, stamp_ns, flags, self.pid)
     }
 
     /// Refuses a loan while an unfilled loan of [`EdgePublisher::send_loan`] stands for the
@@ -653,7 +683,7 @@ impl EdgeSubscriber {
     /// three producer cycles.
     pub fn producer_gone(&mut self) -> bool {
         match self.header() {
-            Some(h) => self.producer.gone(h.pid),
+            Some(h) => self.producer.gone(u64::from(h.pid())),
             None => false,
         }
     }
@@ -762,6 +792,74 @@ mod tests {
             std::thread::yield_now();
         }
         Vec::new()
+    }
+
+    #[test]
+    fn an_edge_header_keeps_pid_and_flags_apart_in_16_bytes() {
+        assert_eq!(std::mem::size_of::<EdgeHeader>(), 16);
+        let h = EdgeHeader::new(7, 123, EdgeHeader::STALE, 4_194_303);
+        assert_eq!(
+            (h.seq, h.stamp_ns, h.flags(), h.pid()),
+            (7, 123, 1, 4_194_303)
+        );
+        let h = EdgeHeader::new(1, 5, 0, 42);
+        assert_eq!((h.flags(), h.pid()), (0, 42));
+        // Only the low 8 bits of flags have room; a pid past the field counts as unknown and
+        // must not spill into the flags.
+        let h = EdgeHeader::new(1, 5, 0x1ff, 1 << PID_BITS);
+        assert_eq!((h.flags(), h.pid()), (0xff, 0));
+        let h = EdgeHeader::new(1, 5, 0, u32::MAX);
+        assert_eq!((h.flags(), h.pid()), (0, 0));
+    }
+
+    #[test]
+    fn every_sample_has_its_own_cache_lines_and_its_payload_starts_one() {
+        let prefix = format!("mca-ut-align-{}", std::process::id());
+        let t = Transport::new(&prefix).expect("transport");
+        let node = t.node("align-test").expect("node");
+        for w in [1usize, 3, 8, 9, 512] {
+            let name = format!("align{w}");
+            let mut p = node.publisher(&name, w).expect("publisher");
+            let mut sub = node.subscriber(&name).expect("subscriber");
+            let _ = p.publisher.update_connections();
+            let mut keep = vec![0.0; w];
+            let mut loan = p.loan(&keep.clone());
+            // Chunks in use at once, as in a ping-pong: the one sent, the subscriber's and the
+            // next loan. Lines [first, last] of each.
+            let mut lines = Vec::new();
+            for _ in 0..6 {
+                let l = loan.take().expect("a loan");
+                let head = std::ptr::from_ref(l.sample.header()) as usize;
+                let user = std::ptr::from_ref(l.sample.user_header()) as usize;
+                let payload = l.sample.payload().as_ptr() as usize;
+                assert_eq!(
+                    payload % PAYLOAD_ALIGN,
+                    0,
+                    "width {w}: payload starts a line"
+                );
+                assert_eq!(
+                    (head / 64, (user + 15) / 64),
+                    (payload / 64 - 1, payload / 64 - 1),
+                    "width {w}: both headers in the line before the payload"
+                );
+                let end = payload + 8 * w - 1;
+                lines.push((head / 64, end / 64));
+                loan = p.send_loan(l, 1, 0, &mut keep).expect("send");
+                assert!(
+                    !received(&mut sub).is_empty(),
+                    "width {w}: a sample arrives"
+                );
+            }
+            lines.sort_unstable();
+            lines.dedup();
+            assert!(lines.len() >= 2, "width {w}: more than one chunk in use");
+            for pair in lines.windows(2) {
+                assert!(
+                    pair[0].1 < pair[1].0,
+                    "width {w}: chunks {pair:?} share a cache line"
+                );
+            }
+        }
     }
 
     #[test]
