@@ -859,7 +859,10 @@ mod tests {
                     "width {w}: chunks {pair:?} share a cache line"
                 );
             }
+            drop((loan, sub, p));
         }
+        drop(node);
+        t.remove_idle_leftovers();
     }
 
     #[test]
