@@ -233,8 +233,8 @@ impl Outgoing {
             let Some(h) = s.header() else {
                 continue;
             };
-            let mut flags = h.flags();
-            if u64::from(h.seq) == self.sent_seq[i] {
+            let (seq, mut flags) = (u64::from(h.seq), h.flags());
+            if seq == self.sent_seq[i] {
                 // No news: if the producing part was killed, say so now, as consumers on this
                 // host see it after three producer cycles, instead of after the stale timeout.
                 if self.gone_sent[i]
@@ -255,18 +255,11 @@ impl Outgoing {
             let Some(values) = s.values() else {
                 continue;
             };
-            self.sent_seq[i] = u64::from(h.seq);
+            self.sent_seq[i] = seq;
             let now = mono_ns();
             let age = now.saturating_sub(h.stamp_ns);
-            let n = send_sample(
-                conn,
-                i as u32,
-                u64::from(h.seq),
-                age,
-                flags,
-                f64_bytes(values),
-            )
-            .map_err(lost)?;
+            let n =
+                send_sample(conn, i as u32, seq, age, flags, f64_bytes(values)).map_err(lost)?;
             count(&self.stats, n);
             self.last_write = now;
             any = true;

@@ -837,13 +837,15 @@ mod tests {
                     0,
                     "width {w}: payload starts a line"
                 );
+                let line = |a: usize| a / PAYLOAD_ALIGN;
+                let user_end = user + std::mem::size_of::<EdgeHeader>() - 1;
                 assert_eq!(
-                    (head / 64, (user + 15) / 64),
-                    (payload / 64 - 1, payload / 64 - 1),
+                    (line(head), line(user_end)),
+                    (line(payload) - 1, line(payload) - 1),
                     "width {w}: both headers in the line before the payload"
                 );
-                let end = payload + 8 * w - 1;
-                lines.push((head / 64, end / 64));
+                let end = payload + std::mem::size_of::<f64>() * w - 1;
+                lines.push((line(head), line(end)));
                 loan = p.send_loan(l, 1, 0, &mut keep).expect("send");
                 assert!(
                     !received(&mut sub).is_empty(),
