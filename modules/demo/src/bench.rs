@@ -2,7 +2,7 @@
 //! output and times the round trip until `bench.echo` returns it on its sensor output.
 
 use std::sync::Mutex;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use mca_core::*;
 
@@ -72,7 +72,16 @@ pub struct Ping {
     sent: Option<Instant>,
     /// Round trips not yet handed to [`STATS`].
     pending: Vec<u64>,
+    /// When round trips were last handed over.
+    handed: Instant,
 }
+
+/// Round trips are handed to [`STATS`] this many at a time, or when this long has passed since
+/// the last handover, or once the last round is answered. A lock per round trip put two atomic
+/// read-modify-writes between the answer and the next ping, where the raw baseline only
+/// pushes onto a vector of its own; the collector polls every 20 ms anyway.
+const HANDOVER_BATCH: usize = 256;
+const HANDOVER_EVERY: Duration = Duration::from_millis(5);
 
 /// A round trip still pending when the part stops is not lost: this may wait, nothing is timed.
 impl Drop for Ping {
@@ -102,7 +111,8 @@ pub fn ping_descriptor() -> ModuleDescriptor {
                 rounds: p.i64("rounds")? as u64,
                 seq: 0,
                 sent: None,
-                pending: Vec::new(),
+                pending: Vec::with_capacity(HANDOVER_BATCH),
+                handed: Instant::now(),
             }))
         },
     }
@@ -122,14 +132,25 @@ impl Module for Ping {
     fn control(&mut self, _c: &Cycle, io: &mut ControlIo<'_>) -> Result<(), ModuleError> {
         let back = io.sensor_in.get(0) as u64;
         let answered = self.sent.is_some() && back == self.seq && !io.sensor_in.is_stale(0);
+        let mut now = None;
         if answered && let Some(t) = self.sent.take() {
-            self.pending.push(t.elapsed().as_nanos() as u64);
+            let n = Instant::now();
+            self.pending.push(n.duration_since(t).as_nanos() as u64);
+            now = Some(n);
         }
+        let last_answered = self.rounds != 0 && self.seq >= self.rounds && self.sent.is_none();
+        let due = self.pending.len() >= HANDOVER_BATCH
+            || last_answered
+            || now.is_some_and(|n| n.duration_since(self.handed) >= HANDOVER_EVERY);
         // Never wait for the thread that collects them: it may be off its core.
-        if !self.pending.is_empty()
+        if due
+            && !self.pending.is_empty()
             && let Ok(mut s) = STATS.try_lock()
         {
             s.rtt_ns.append(&mut self.pending);
+            if let Some(n) = now {
+                self.handed = n;
+            }
         }
         // No answer for a long time: the peer was not connected yet; send the next number.
         if self.sent.is_some_and(|t| t.elapsed().as_millis() > 50) {
@@ -144,5 +165,53 @@ impl Module for Ping {
             self.sent = Some(Instant::now());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    /// Runs one control pass of `m` with `back` on its sensor input; returns its control output.
+    fn step(m: &mut dyn Module, i: u64, back: f64) -> f64 {
+        let c = Cycle {
+            count: i,
+            now: Duration::from_millis(i),
+            period: Duration::ZERO,
+        };
+        let (sin, stale) = ([back], [false]);
+        let mut out = [0.0];
+        let mut io = ControlIo {
+            control_in: EdgeIn::new(&[], &[]),
+            sensor_in: EdgeIn::new(&sin, &stale),
+            sensor_out: &[],
+            control_out: EdgeOut::new(&mut out),
+        };
+        m.control(&c, &mut io).expect("control");
+        out[0]
+    }
+
+    #[test]
+    fn every_round_trip_is_handed_over_once_the_last_round_is_answered() {
+        let mut p = ParamSet::defaults(&ping_descriptor().params);
+        p.set("rounds", ParamValue::I64(5)).expect("rounds");
+        let mut m = (ping_descriptor().build)(&p).expect("ping");
+        let _ = ping_stats();
+        let mut back = 0.0;
+        for i in 0..5 {
+            // The echo's answer: the number just sent.
+            back = step(m.as_mut(), i, back);
+            assert_eq!(back, (i + 1) as f64, "ping {i}");
+        }
+        // Fewer than a batch, yet the fifth answer ends the run: all five are handed over
+        // while the module still lives (not only when it is dropped).
+        step(m.as_mut(), 5, back);
+        let got = ping_stats().rtt_ns;
+        assert_eq!(got.len(), 5, "{got:?}");
+        // A stray answer after the last round adds nothing.
+        step(m.as_mut(), 6, back);
+        drop(m);
+        assert!(ping_stats().rtt_ns.is_empty());
     }
 }
