@@ -171,7 +171,6 @@ impl Module for Ping {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
 
     /// Runs one control pass of `m` with `back` on its sensor input; returns its control output.
     fn step(m: &mut dyn Module, i: u64, back: f64) -> f64 {
