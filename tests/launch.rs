@@ -429,27 +429,31 @@ fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
     assert!(shm_files(&format!("bench-cycle-{pid}")).is_empty());
 }
 
-/// `mca bench edge` with small counts: both cases, both sides, every block counted alike, and
-/// nothing left in /dev/shm. Its timings are the benchmark's business, not this test's.
+/// `mca bench edge` with small counts: both cases, both sides measured in their windows, every
+/// figure from those windows, and nothing left in /dev/shm. Its timings are the benchmark's
+/// business, not this test's.
 #[test]
-fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
+fn bench_edge_measures_both_sides_in_their_windows_and_cleans_up() {
     let (pid, lines) = bench_json(&[
         "edge",
         "--json",
-        "--rounds",
-        "300",
-        "--blocks",
-        "3",
-        "--warmup",
+        "--windows",
+        "4",
+        "--window-ms",
         "20",
+        "--guard-us",
+        "2000",
         "--settle-ms",
-        "20",
+        "50",
     ]);
     let cases: Vec<&str> = lines.iter().filter_map(|l| l["case"].as_str()).collect();
     assert_eq!(cases, ["8B", "4KiB"]);
     let cpus = std::thread::available_parallelism().map_or(1, usize::from);
     for l in &lines {
-        assert_eq!(l["settle_ms"].as_u64(), Some(20), "{l}");
+        assert_eq!(l["settle_ms"].as_u64(), Some(50), "{l}");
+        assert_eq!(l["window_ms"].as_u64(), Some(20), "{l}");
+        assert_eq!(l["guard_us"].as_u64(), Some(2000), "{l}");
+        assert_eq!(l["windows"].as_u64(), Some(4), "{l}");
         // By default ping and echo run on two CPUs of their own (both sides alike) where there
         // are two.
         let pin: Vec<u64> = l["pin"]
@@ -461,24 +465,28 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
         } else {
             assert!(l["pin"].is_null(), "pin in {l}");
         }
-        assert_eq!(
-            (l["samples"].as_u64(), l["baseline_samples"].as_u64()),
-            (Some(300), Some(300)),
-            "100 round trips per block and side: {l}"
-        );
-        assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
-        for k in [
-            "block_p50_ns",
-            "baseline_block_p50_ns",
-            "block_p99_ns",
-            "baseline_block_p99_ns",
+        let nums = |k: &str| -> Vec<f64> {
+            l[k].as_array()
+                .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+                .unwrap_or_default()
+        };
+        // Every round trip counted belongs to one of the side's four windows.
+        for (total, per) in [
+            ("samples", "window_samples"),
+            ("baseline_samples", "baseline_window_samples"),
         ] {
-            let blocks = l[k].as_array().map(Vec::as_slice).unwrap_or_default();
-            assert_eq!(blocks.len(), 3, "{k} in {l}");
-            assert!(
-                blocks.iter().all(|b| b.as_f64().is_some_and(|v| v > 0.0)),
-                "{k} in {l}"
-            );
+            let per = nums(per);
+            assert_eq!(per.len(), 4, "{l}");
+            let n = l[total].as_f64().unwrap_or(0.0);
+            assert!(n > 0.0 && per.iter().sum::<f64>() == n, "{total} in {l}");
+        }
+        for k in [
+            "window_p50_ns",
+            "baseline_window_p50_ns",
+            "window_p99_ns",
+            "baseline_window_p99_ns",
+        ] {
+            assert_eq!(nums(k).len(), 4, "{k} in {l}");
         }
         let (p50, b50, r50) = (
             l["p50_ns"].as_f64().unwrap_or(0.0),
@@ -490,33 +498,35 @@ fn bench_edge_runs_every_block_on_both_sides_and_cleans_up() {
             (r50 - p50 / b50).abs() < 1e-9,
             "ratio_p50 is ours / baseline: {l}"
         );
-        // The paired ratio is the median of the block pairs' ratios, recomputed here.
-        let blocks = |k: &str| -> Vec<f64> {
-            l[k].as_array()
-                .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
-                .unwrap_or_default()
-        };
+        // The paired ratio is the median of the ratios of the window pairs in which both
+        // sides made round trips, recomputed here.
+        let (ours_n, raw_n) = (nums("window_samples"), nums("baseline_window_samples"));
         for q in ["p50", "p99"] {
-            let mut pairs: Vec<f64> = blocks(&format!("block_{q}_ns"))
+            let mut pairs: Vec<f64> = nums(&format!("window_{q}_ns"))
                 .iter()
-                .zip(blocks(&format!("baseline_block_{q}_ns")))
-                .map(|(o, r)| o / r)
+                .zip(nums(&format!("baseline_window_{q}_ns")))
+                .zip(ours_n.iter().zip(&raw_n))
+                .filter(|(_, (o, r))| **o > 0.0 && **r > 0.0)
+                .map(|((o, r), _)| o / r)
                 .collect();
             pairs.sort_by(f64::total_cmp);
             let key = format!("paired_ratio_{q}");
             // Within a few ulps: serde_json's default float parser may miss the last digit.
-            let (got, want) = (l[&key].as_f64(), pairs.get(1).copied());
+            let (got, want) = (l[&key].as_f64(), pairs.get(pairs.len() / 2).copied());
             assert!(
                 got.zip(want)
                     .is_some_and(|(g, w)| (g - w).abs() <= 1e-12 * w.abs()),
                 "{key} {got:?}, recomputed {want:?}, in {l}"
             );
         }
-        // A block's p99 is never below its median.
-        for (m, t) in blocks("block_p50_ns").iter().zip(blocks("block_p99_ns")) {
+        // A window's p99 is never below its median.
+        for (m, t) in nums("window_p50_ns").iter().zip(nums("window_p99_ns")) {
             assert!(t >= *m, "{l}");
         }
     }
+    // The pings' round trips went through files of a folder of its own, removed at the end.
+    let dir = std::env::temp_dir().join(format!("mca-bench-{pid}"));
+    assert!(!dir.exists(), "{} left behind", dir.display());
     for width in [1, 512] {
         let prefix = format!("bench-edge{width}-{pid}");
         assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));

@@ -11,15 +11,34 @@ use mca_core::*;
 pub struct PingStats {
     /// Round-trip times in nanoseconds, in order.
     pub rtt_ns: Vec<u64>,
+    /// When each round trip ended (its answer was seen), beside `rtt_ns`: `mca bench edge`
+    /// keeps only the round trips that lay wholly inside a window its side ran in.
+    pub end: Vec<Instant>,
 }
 
-static STATS: Mutex<PingStats> = Mutex::new(PingStats { rtt_ns: Vec::new() });
+static STATS: Mutex<PingStats> = Mutex::new(PingStats {
+    rtt_ns: Vec::new(),
+    end: Vec::new(),
+});
 
 /// Takes the round trips measured so far.
 pub fn ping_stats() -> PingStats {
     match STATS.lock() {
         Ok(mut s) => std::mem::take(&mut *s),
         Err(p) => std::mem::take(&mut *p.into_inner()),
+    }
+}
+
+/// Makes room for `n` more round trips in what [`ping_stats`] returns, memory touched now: a
+/// run that keeps all its round trips until it ends then neither moves them nor faults pages
+/// in on the way (the raw ping of `mca bench edge` makes the same room).
+pub fn reserve_ping_stats(n: usize) {
+    if let Ok(mut s) = STATS.lock() {
+        let (len, now) = (s.rtt_ns.len(), Instant::now());
+        s.rtt_ns.resize(len + n, 0);
+        s.rtt_ns.truncate(len);
+        s.end.resize(len + n, now);
+        s.end.truncate(len);
     }
 }
 
@@ -70,8 +89,9 @@ pub struct Ping {
     rounds: u64,
     seq: u64,
     sent: Option<Instant>,
-    /// Round trips not yet handed to [`STATS`].
+    /// Round trips not yet handed to [`STATS`]: times and ends.
     pending: Vec<u64>,
+    pending_end: Vec<Instant>,
     /// When round trips were last handed over.
     handed: Instant,
 }
@@ -88,6 +108,7 @@ impl Drop for Ping {
     fn drop(&mut self) {
         if let Ok(mut s) = STATS.lock() {
             s.rtt_ns.append(&mut self.pending);
+            s.end.append(&mut self.pending_end);
         }
     }
 }
@@ -112,6 +133,7 @@ pub fn ping_descriptor() -> ModuleDescriptor {
                 seq: 0,
                 sent: None,
                 pending: Vec::with_capacity(HANDOVER_BATCH),
+                pending_end: Vec::with_capacity(HANDOVER_BATCH),
                 handed: Instant::now(),
             }))
         },
@@ -136,6 +158,7 @@ impl Module for Ping {
         if answered && let Some(t) = self.sent.take() {
             let n = Instant::now();
             self.pending.push(n.duration_since(t).as_nanos() as u64);
+            self.pending_end.push(n);
             now = Some(n);
         }
         let last_answered = self.rounds != 0 && self.seq >= self.rounds && self.sent.is_none();
@@ -148,6 +171,7 @@ impl Module for Ping {
             && let Ok(mut s) = STATS.try_lock()
         {
             s.rtt_ns.append(&mut self.pending);
+            s.end.append(&mut self.pending_end);
             if let Some(n) = now {
                 self.handed = n;
             }
@@ -206,8 +230,10 @@ mod tests {
         // Fewer than a batch, yet the fifth answer ends the run: all five are handed over
         // while the module still lives (not only when it is dropped).
         step(m.as_mut(), 5, back);
-        let got = ping_stats().rtt_ns;
-        assert_eq!(got.len(), 5, "{got:?}");
+        let got = ping_stats();
+        assert_eq!(got.rtt_ns.len(), 5, "{got:?}");
+        assert_eq!(got.end.len(), 5, "an end beside every round trip: {got:?}");
+        assert!(got.end.is_sorted(), "{got:?}");
         // A stray answer after the last round adds nothing.
         step(m.as_mut(), 6, back);
         drop(m);

@@ -14,7 +14,7 @@ mod pid;
 mod plant;
 mod supervisor;
 
-pub use bench::{Echo, Ping, PingStats, ping_stats};
+pub use bench::{Echo, Ping, PingStats, ping_stats, reserve_ping_stats};
 pub use pid::Pid;
 pub use plant::Plant;
 pub use supervisor::Supervisor;

@@ -103,16 +103,25 @@ pub fn raw_echo(t: &Transport, width: usize, stop: &AtomicBool) -> Result<(), Tr
     Ok(())
 }
 
-/// Measures `rounds` round trips, in ns, after discarding those of the first `settle` since the
-/// first answer and then `warmup` more. Gives up after `timeout`.
+/// Round trips of [`raw_ping`]: the time of each, in ns, and when it ended, in order.
+#[derive(Debug, Default)]
+pub struct RawRounds {
+    pub rtt_ns: Vec<u64>,
+    pub end: Vec<Instant>,
+}
+
+/// Pings until `stop` is set and records every answered round trip (`bench.ping` records
+/// alike: time and end of each, onto vectors of its own). The process is paused and resumed
+/// from outside while it runs (`mca bench edge` takes turns in windows): a round trip that
+/// spans a pause is recorded like any other, and the caller drops it by its end and duration.
+///
+/// Room for `capacity` round trips is made, and its memory touched, before the first ping.
 pub fn raw_ping(
     t: &Transport,
     width: usize,
-    settle: Duration,
-    warmup: usize,
-    rounds: usize,
-    timeout: Duration,
-) -> Result<Vec<u64>, TransportError> {
+    capacity: usize,
+    stop: &AtomicBool,
+) -> Result<RawRounds, TransportError> {
     let p = t.prefix().to_string();
     let (_node, publisher, subscriber) = ports(
         t,
@@ -121,18 +130,14 @@ pub fn raw_ping(
         &format!("{p}/raw/pong"),
         width,
     )?;
-    let started = Instant::now();
-    let mut rtts = Vec::with_capacity(rounds);
+    let mut out = RawRounds::default();
+    let now = Instant::now();
+    out.rtt_ns.resize(capacity, 0);
+    out.rtt_ns.clear();
+    out.end.resize(capacity, now);
+    out.end.clear();
     let mut seq = 0u64;
-    let mut settled_at: Option<Instant> = None;
-    let mut warm = 0usize;
-    while rtts.len() < rounds {
-        if started.elapsed() > timeout {
-            return Err(err(
-                "timeout",
-                format!("{} of {rounds} round trips", rtts.len()),
-            ));
-        }
+    while !stop.load(Ordering::Relaxed) {
         seq += 1;
         let s = publisher
             .loan_slice_uninit(width)
@@ -147,13 +152,9 @@ pub fn raw_ping(
         loop {
             match subscriber.receive() {
                 Ok(Some(r)) if r.payload().first().copied() == Some(seq as f64) => {
-                    let ns = t0.elapsed().as_nanos() as u64;
-                    let settled = *settled_at.get_or_insert_with(|| Instant::now() + settle);
-                    if warm >= warmup {
-                        rtts.push(ns);
-                    } else if Instant::now() >= settled {
-                        warm += 1;
-                    }
+                    let end = Instant::now();
+                    out.rtt_ns.push(end.duration_since(t0).as_nanos() as u64);
+                    out.end.push(end);
                     break;
                 }
                 Ok(_) => {
@@ -173,7 +174,7 @@ pub fn raw_ping(
             }
         }
     }
-    Ok(rtts)
+    Ok(out)
 }
 
 /// A stop flag for the echo peer process, set by SIGTERM.

@@ -34,6 +34,12 @@ enum Which {
     /// The raw iceoryx2 echo peer process of `bench edge` (started by it).
     #[command(hide = true)]
     RawEcho(edge::PeerArgs),
+    /// The raw iceoryx2 ping peer process of `bench edge` (started by it).
+    #[command(hide = true)]
+    RawPing(edge::PingArgs),
+    /// The framework's ping part of `bench edge` (started by it).
+    #[command(hide = true)]
+    FrameworkPing(edge::PingArgs),
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -41,6 +47,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::Edge(a) => edge::run(a),
         Which::Cycle(a) => cycle::run(a),
         Which::RawEcho(a) => edge::raw_echo(a),
+        Which::RawPing(a) => edge::raw_ping(a),
+        Which::FrameworkPing(a) => edge::framework_ping(a),
         Which::Bridge(a) => bridge::run(a),
         Which::TcpEcho(a) => bridge::tcp_echo(a),
         Which::Blackboard(a) => blackboard::run(a),
@@ -90,11 +98,50 @@ pub(crate) fn emit(json: bool, obj: &serde_json::Value) {
 /// reaped when dropped.
 pub(crate) struct Peer(std::process::Child);
 
+impl Peer {
+    fn signal(&self, sig: libc::c_int) {
+        // SAFETY: kill(2) on our own child; a child already reaped is not signalled (see
+        // `terminate`, which leaves it to `Drop` only after it was waited for).
+        unsafe {
+            libc::kill(self.0.id() as libc::pid_t, sig);
+        }
+    }
+
+    /// Stops the peer (SIGSTOP) and returns once it is stopped; an error if it has exited.
+    pub(crate) fn pause(&mut self) -> anyhow::Result<()> {
+        self.signal(libc::SIGSTOP);
+        let mut status = 0;
+        // SAFETY: waitpid(2) on our own child; WUNTRACED reports a stop without reaping.
+        let r = unsafe { libc::waitpid(self.0.id() as libc::pid_t, &mut status, libc::WUNTRACED) };
+        anyhow::ensure!(
+            r > 0 && libc::WIFSTOPPED(status),
+            "benchmark peer {} ended while it ran (wait status {status:#x})",
+            self.0.id()
+        );
+        Ok(())
+    }
+
+    /// Lets a paused peer go on (SIGCONT).
+    pub(crate) fn resume(&self) {
+        self.signal(libc::SIGCONT);
+    }
+
+    /// Ends the peer with SIGTERM and waits for it; an error unless it exits with success.
+    pub(crate) fn terminate(&mut self) -> anyhow::Result<()> {
+        self.signal(libc::SIGTERM);
+        self.resume();
+        let status = self.0.wait()?;
+        anyhow::ensure!(status.success(), "benchmark peer {}: {status}", self.0.id());
+        Ok(())
+    }
+}
+
 impl Drop for Peer {
     fn drop(&mut self) {
-        // SAFETY: kill(2) on our own, not yet reaped child.
-        unsafe {
-            libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM);
+        if let Ok(None) = self.0.try_wait() {
+            // A paused peer handles the SIGTERM once it goes on.
+            self.signal(libc::SIGTERM);
+            self.resume();
         }
         let _ = self.0.wait();
     }
