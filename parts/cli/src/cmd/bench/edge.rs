@@ -11,7 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -298,6 +298,7 @@ fn measure(
     pin: Option<(usize, usize)>,
     prefix: &str,
     dir: &Path,
+    stop: &AtomicBool,
 ) -> anyhow::Result<(Windows, Windows)> {
     let settle = Duration::from_millis(a.settle_ms);
     let w = width.to_string();
@@ -377,6 +378,9 @@ fn measure(
 
     let len = Duration::from_millis(a.window_ms);
     for i in 0..a.windows {
+        // Stopped peers would not act on a signal to the group until resumed: end them here
+        // (dropping a side resumes and ends its processes).
+        anyhow::ensure!(!stop.load(Ordering::Relaxed), "interrupted");
         if i % 2 == 0 {
             raw.window(len)?;
             ours.window(len)?;
@@ -416,7 +420,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let pin = a.pin.resolve()?;
     let dir = std::env::temp_dir().join(format!("mca-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let r = cases(&a, pin, &dir, &mut all_met);
+    // Ctrl-C or SIGTERM ends the run between two windows, so no peer is left stopped.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let r = cases(&a, pin, &dir, &stop, &mut all_met);
     let _ = std::fs::remove_dir_all(&dir);
     r?;
     Ok(if all_met {
@@ -430,12 +439,13 @@ fn cases(
     a: &Args,
     pin: Option<(usize, usize)>,
     dir: &Path,
+    stop: &AtomicBool,
     all_met: &mut bool,
 ) -> anyhow::Result<()> {
     for &bytes in &a.bytes {
         let (case, width) = (case_name(bytes), bytes / 8);
         let prefix = unique_prefix(&format!("edge{width}"));
-        let r = measure(width, a, pin, &prefix, dir);
+        let r = measure(width, a, pin, &prefix, dir, stop);
         clean_prefix(&prefix);
         let (raw_w, our_w) = r?;
         let (raw, ours) = (raw_w.concat(), our_w.concat());
