@@ -121,13 +121,19 @@ pub struct PingArgs {
     out: PathBuf,
 }
 
-/// Runs the raw echo until SIGTERM.
-pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
+/// What both raw peers do first: a stop flag that SIGTERM sets, and this thread on `cpu`.
+fn raw_peer_start(cpu: Option<usize>) -> anyhow::Result<Arc<AtomicBool>> {
     let stop = rawbench::stop_flag();
     signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
-    if let Some(c) = a.cpu {
+    if let Some(c) = cpu {
         mca_runtime::clock::pin_to_cpu(c).map_err(|e| anyhow::anyhow!("pin to cpu {c}: {e}"))?;
     }
+    Ok(stop)
+}
+
+/// Runs the raw echo until SIGTERM.
+pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
+    let stop = raw_peer_start(a.cpu)?;
     let t = Transport::new(&a.prefix)?;
     rawbench::raw_echo(&t, a.width, &stop)?;
     Ok(ExitCode::SUCCESS)
@@ -135,12 +141,8 @@ pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs the raw ping until SIGTERM, then writes its round trips.
 pub fn raw_ping(a: PingArgs) -> anyhow::Result<ExitCode> {
-    let stop = rawbench::stop_flag();
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
     let width = a.width.context("--width")?;
-    if let Some(c) = a.cpu {
-        mca_runtime::clock::pin_to_cpu(c).map_err(|e| anyhow::anyhow!("pin to cpu {c}: {e}"))?;
-    }
+    let stop = raw_peer_start(a.cpu)?;
     let t = Transport::new(&a.prefix)?;
     let anchor = Anchor::now();
     let r = rawbench::raw_ping(&t, width, a.capacity, &stop)?;
@@ -241,6 +243,20 @@ struct Side {
 }
 
 impl Side {
+    /// A side whose echo and ping were just started: it runs alone for `settle`, then waits
+    /// stopped for its first window.
+    fn settled(echo: Peer, ping: Peer, out: PathBuf, settle: Duration) -> anyhow::Result<Side> {
+        let mut side = Side {
+            ping,
+            echo,
+            out,
+            windows: Vec::new(),
+        };
+        std::thread::sleep(settle);
+        side.pause()?;
+        Ok(side)
+    }
+
     /// Stops both processes and waits until they are stopped: the ping first, so that its
     /// last ping may still be answered, the echo then.
     fn pause(&mut self) -> anyhow::Result<()> {
@@ -263,11 +279,12 @@ impl Side {
         self.pause()
     }
 
-    /// Ends the ping and reads its round trips; the echo ends when the side is dropped.
-    fn finish(&mut self) -> anyhow::Result<Vec<(u64, u64)>> {
+    /// Ends the ping, then the echo (when the side is dropped on return); the round trips of
+    /// every window, as [`in_windows`] keeps them.
+    fn finish(mut self, guard: u64) -> anyhow::Result<Windows> {
         self.resume();
         self.ping.terminate()?;
-        read_rounds(&self.out)
+        Ok(in_windows(&read_rounds(&self.out)?, &self.windows, guard))
     }
 }
 
@@ -336,14 +353,7 @@ fn measure(
         ],
         &ping_cpu,
     )?;
-    let mut raw = Side {
-        ping,
-        echo,
-        out: raw_out,
-        windows: Vec::new(),
-    };
-    std::thread::sleep(settle);
-    raw.pause()?;
+    let mut raw = Side::settled(echo, ping, raw_out, settle)?;
 
     let path = dir.join(format!("edge-{width}.toml"));
     std::fs::write(&path, config(width, 0, pin))?;
@@ -367,14 +377,7 @@ fn measure(
         ],
         &None,
     )?;
-    let mut ours = Side {
-        ping,
-        echo,
-        out: ours_out,
-        windows: Vec::new(),
-    };
-    std::thread::sleep(settle);
-    ours.pause()?;
+    let mut ours = Side::settled(echo, ping, ours_out, settle)?;
 
     let len = Duration::from_millis(a.window_ms);
     for i in 0..a.windows {
@@ -389,16 +392,10 @@ fn measure(
             raw.window(len)?;
         }
     }
-    let raw_rounds = raw.finish()?;
-    let raw_windows = std::mem::take(&mut raw.windows);
-    // The raw echo stops spinning before the framework's ping ends and writes.
-    drop(raw);
-    let our_rounds = ours.finish()?;
+    // The raw side ends first, so its echo no longer spins when the framework's ping ends and
+    // writes.
     let guard = a.guard_us * 1000;
-    Ok((
-        in_windows(&raw_rounds, &raw_windows, guard),
-        in_windows(&our_rounds, &ours.windows, guard),
-    ))
+    Ok((raw.finish(guard)?, ours.finish(guard)?))
 }
 
 /// One-way figure `q` of a window's round trips (0 for a window without any).
