@@ -398,11 +398,14 @@ fn bench_cycle_takes_turns_in_blocks_and_pools_them() {
         "3",
         "--priority",
         "0",
+        "--phase",
+        "250us",
     ]);
     assert_eq!(lines.len(), 1, "{lines:?}");
     let l = &lines[0];
     assert_eq!(l["case"].as_str(), Some("1kHz"), "{l}");
     assert_eq!(l["blocks"].as_u64(), Some(3), "{l}");
+    assert_eq!(l["phase_us"].as_f64(), Some(250.0), "{l}");
     // 200 deadlines per bare block; the framework thread runs for the same 0.2 s per block, and
     // on a loaded machine may skip deadlines after a stall: more than two blocks' worth means
     // all three were pooled.

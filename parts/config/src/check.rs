@@ -456,12 +456,39 @@ fn check_part(
             .as_ref()
             .and_then(|s| duration_at(ck, src, s))
             .unwrap_or(Duration::from_micros(50));
+        let phase = match (&trigger, t.phase.as_ref()) {
+            (Trigger::Periodic(period), None) => default_phase(*period),
+            (Trigger::Periodic(period), Some(p)) => match duration_at(ck, src, p) {
+                Some(d) if d >= *period => {
+                    ck.invalid(
+                        src.loc(p.span().start),
+                        format!(
+                            "phase {} must be shorter than the cycle ({})",
+                            p.get_ref(),
+                            t.cycle.as_ref().map_or("", |c| c.get_ref().as_str())
+                        ),
+                    );
+                    Duration::ZERO
+                }
+                Some(d) => d,
+                None => Duration::ZERO,
+            },
+            (Trigger::Input, Some(p)) => {
+                ck.invalid(
+                    src.loc(p.span().start),
+                    "phase applies to a periodic thread; an \"input\" thread has no deadlines",
+                );
+                Duration::ZERO
+            }
+            (Trigger::Input, None) => Duration::ZERO,
+        };
         threads.push(Thread {
             name: tname.get_ref().clone(),
             trigger,
             priority,
             cpu,
             spin,
+            phase,
             modules: Vec::new(),
             sense_order: Vec::new(),
             control_order: Vec::new(),

@@ -161,6 +161,20 @@ impl Trigger {
     }
 }
 
+/// The phase of a periodic thread whose config names none: half a millisecond for cycles of a
+/// millisecond or more, else half the cycle. Linux puts its scheduler tick on whole multiples
+/// of the tick period (1, 4 or 10 ms) of CLOCK_MONOTONIC, and a tick that interrupts the spin
+/// before a deadline makes that cycle late (by ~27 us on the 2-vCPU VMs we measure on); a
+/// deadline half-way between two milliseconds never meets a tick boundary.
+pub fn default_phase(cycle: Duration) -> Duration {
+    const HALF_MS: Duration = Duration::from_micros(500);
+    if cycle >= 2 * HALF_MS {
+        HALF_MS
+    } else {
+        cycle / 2
+    }
+}
+
 /// A thread of a part with its own cycle.
 #[derive(Debug, Clone)]
 pub struct Thread {
@@ -169,6 +183,8 @@ pub struct Thread {
     pub priority: Option<i32>,
     pub cpu: Option<usize>,
     pub spin: Duration,
+    /// Deadlines of a periodic thread fall at `k * cycle + phase` on CLOCK_MONOTONIC.
+    pub phase: Duration,
     /// Modules in declaration order.
     pub modules: Vec<ModuleId>,
     /// Producers of sensor data before their consumers ("lower modules first").

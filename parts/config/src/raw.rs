@@ -95,6 +95,9 @@ pub struct RawThread {
     pub cpu: Option<Spanned<i64>>,
     /// How long before each deadline to stop sleeping and spin.
     pub spin: Option<Spanned<String>>,
+    /// Where in each period the deadlines of a periodic thread fall, as an offset from the
+    /// clock's multiples of the period.
+    pub phase: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

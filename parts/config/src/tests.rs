@@ -437,3 +437,45 @@ fn a_hosts_bridge_polling_time_is_read_bounded_and_defaults_to_2ms() {
         assert!(msg.contains(says), "{msg}");
     }
 }
+
+#[test]
+fn a_threads_phase_is_read_checked_against_its_cycle_and_defaults_off_the_tick() {
+    let ok = "[parts.c.threads.t]\ncycle = \"1ms\"\nphase = \"250us\"\n\
+              [parts.c.threads.u]\ncycle = \"100us\"\n\
+              [parts.c.threads.v]\ncycle = \"input\"\n\
+              [modules.x]\ntype = \"demo.plant\"\npart = \"c\"\nthread = \"t\"\n";
+    let sys = load_str("t.toml", &format!("{BASE}{ok}"), &registry()).expect("valid");
+    let phase = |p: &str, t: &str| {
+        let part = sys.parts.iter().find(|x| x.name == p).expect("part");
+        part.threads.iter().find(|x| x.name == t).map(|x| x.phase)
+    };
+    let us = std::time::Duration::from_micros;
+    assert_eq!(phase("c", "t"), Some(us(250)));
+    // Unset: half a millisecond, or half the cycle when that is shorter.
+    assert_eq!(phase("a", "main"), Some(us(500)));
+    assert_eq!(phase("b", "main"), Some(us(500)));
+    assert_eq!(phase("c", "u"), Some(us(50)));
+    assert_eq!(phase("c", "v"), Some(us(0)));
+    for (thread, says) in [
+        (
+            "cycle = \"1ms\"\nphase = \"1ms\"\n",
+            "phase 1ms must be shorter than the cycle (1ms)",
+        ),
+        (
+            "cycle = \"input\"\nphase = \"1ms\"\n",
+            "phase applies to a periodic thread",
+        ),
+        (
+            "cycle = \"1ms\"\nphase = \"soon\"\n",
+            "'soon' is not a duration",
+        ),
+    ] {
+        let extra = format!("[parts.c.threads.t]\n{thread}");
+        let msg = errors(&extra).to_string();
+        assert!(
+            msg.contains(&format!("t.toml:{}:", line_of(&extra, "phase ="))),
+            "{msg}"
+        );
+        assert!(msg.contains(says), "{msg}");
+    }
+}

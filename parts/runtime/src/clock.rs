@@ -19,6 +19,24 @@ pub fn mono_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// The first deadline of a periodic loop started at `now_ns`: the earliest `k * period_ns +
+/// phase_ns` at least `lead_ns` ahead (so the first cycle sleeps and spins like every other).
+/// Deadlines on one grid put a thread at the same place in each period wherever it started,
+/// so threads of equal period in different parts keep their order, and the place can be kept
+/// off the kernel's tick ([`mca_config::default_phase`]).
+pub fn first_deadline(now_ns: u64, period_ns: u64, phase_ns: u64, lead_ns: u64) -> u64 {
+    let period = period_ns.max(1);
+    let phase = phase_ns % period;
+    let earliest = now_ns.saturating_add(lead_ns);
+    // How far `earliest` is past the grid point at or below it.
+    let past = (earliest % period + period - phase) % period;
+    if past == 0 {
+        earliest
+    } else {
+        earliest + (period - past)
+    }
+}
+
 /// Sleeps until `deadline_ns - spin_ns` on the monotonic clock, then spins until `deadline_ns`.
 /// Returns the time at which it returned.
 #[inline]
@@ -109,4 +127,46 @@ pub fn allowed_cpus() -> Result<Vec<usize>, String> {
     Ok((0..libc::CPU_SETSIZE as usize)
         .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_deadline;
+    use proptest::prelude::*;
+
+    #[test]
+    fn the_first_deadline_is_the_next_grid_point_after_the_lead() {
+        // 1 ms grid at +0.5 ms, started at 10.2 ms with 250 us lead: 10.5 ms.
+        assert_eq!(
+            first_deadline(10_200_000, 1_000_000, 500_000, 250_000),
+            10_500_000
+        );
+        // 10.3 ms + 250 us lands past 10.5 ms: the next point, 11.5 ms.
+        assert_eq!(
+            first_deadline(10_300_000, 1_000_000, 500_000, 250_000),
+            11_500_000
+        );
+        // Exactly on a grid point after the lead: that point.
+        assert_eq!(
+            first_deadline(10_250_000, 1_000_000, 500_000, 250_000),
+            10_500_000
+        );
+        // A phase of a whole period or more wraps around.
+        assert_eq!(first_deadline(0, 1_000, 2_300, 0), 300);
+    }
+
+    proptest! {
+        #[test]
+        fn the_first_deadline_is_on_the_grid_and_the_earliest_after_the_lead(
+            now in 0u64..1 << 50,
+            period in 1u64..1 << 30,
+            phase in 0u64..1 << 31,
+            lead in 0u64..1 << 30,
+        ) {
+            let d = first_deadline(now, period, phase, lead);
+            prop_assert_eq!(d % period, phase % period);
+            prop_assert!(d >= now + lead);
+            prop_assert!(d < now + lead + period);
+        }
+    }
 }

@@ -5,8 +5,9 @@
 //! between threads of the part, iceoryx2 publish-subscribe between parts), then runs each thread's
 //! cycle loop ([`thread`]) until the stop flag is set: take inputs, sense pass (lower modules
 //! first), control pass (upper modules first), publish. Periodic threads run on absolute
-//! deadlines on CLOCK_MONOTONIC ([`clock`]); overruns and lateness are counted in
-//! [`ThreadStats`]. Module errors and panics go to the module's supervisor policy.
+//! deadlines at a fixed phase of each period of CLOCK_MONOTONIC ([`clock::first_deadline`]), so
+//! where a thread runs in its period does not depend on when its part started; overruns and
+//! lateness are counted in [`ThreadStats`]. Module errors and panics go to the module's supervisor policy.
 //!
 //! Edges between parts are zero-copy where the wiring allows (`bufs`): a module reads an input
 //! fed whole by one remote producer in the received sample, and writes an output that only

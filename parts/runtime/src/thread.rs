@@ -12,7 +12,9 @@ use mca_core::{
     ControlIo, Cycle, EdgeIn, EdgeKind, EdgeOut, ModuleError, ParamValue, Passes, SenseIo,
 };
 
-use crate::clock::{mono_ns, pin_to_cpu, set_fifo_priority, set_low_timer_slack, sleep_until};
+use crate::clock::{
+    first_deadline, mono_ns, pin_to_cpu, set_fifo_priority, set_low_timer_slack, sleep_until,
+};
 use crate::stats::ThreadStats;
 use crate::transport::{EdgeHeader, EdgePublisher, EdgeSubscriber, Transport, TransportError};
 use crate::wiring::{InputRun, ModulePlan, SlotData, Source, ThreadPlan};
@@ -228,7 +230,7 @@ impl ThreadRunner {
     fn run_periodic(&mut self, period: Duration) {
         let period = period.as_nanos() as u64;
         let spin = self.plan.spin_ns.min(period);
-        let mut deadline = mono_ns() + period.min(1_000_000);
+        let mut deadline = first_deadline(mono_ns(), period, self.plan.phase_ns, spin);
         let mut last_refresh = 0;
         let mut last_stats = 0;
         while !self.stop.load(Ordering::Relaxed) {

@@ -68,6 +68,8 @@ pub struct ThreadPlan {
     pub priority: Option<i32>,
     pub cpu: Option<usize>,
     pub spin_ns: u64,
+    /// Deadlines fall at `k * period + phase_ns` on CLOCK_MONOTONIC.
+    pub phase_ns: u64,
     pub modules: Vec<ModulePlan>,
     /// Local indices in sense and control order.
     pub sense_order: Vec<usize>,
@@ -110,6 +112,7 @@ pub fn plan_part(
             priority: t.priority,
             cpu: t.cpu,
             spin_ns: t.spin.as_nanos() as u64,
+            phase_ns: t.phase.as_nanos() as u64,
             modules: Vec::new(),
             sense_order: t
                 .sense_order

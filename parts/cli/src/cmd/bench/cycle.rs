@@ -1,5 +1,6 @@
 //! `mca bench cycle`: lateness and achieved rate of a 1 kHz framework thread against a bare
-//! absolute-deadline loop (same sleep and spin) in the same run, the two taking turns in blocks.
+//! absolute-deadline loop (same sleep, spin and deadline grid) in the same run, the two taking
+//! turns in blocks.
 //! Target: p50 and p99 lateness no more than 10 % or 5 us above the bare loop, whichever is
 //! larger; rate within 0.1 %.
 
@@ -8,7 +9,9 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use mca_runtime::clock::{mono_ns, set_fifo_priority, set_low_timer_slack, sleep_until};
+use mca_runtime::clock::{
+    first_deadline, mono_ns, set_fifo_priority, set_low_timer_slack, sleep_until,
+};
 use mca_runtime::stats::percentile;
 use mca_runtime::thread::MAX_CATCH_UP;
 use mca_runtime::{RunOptions, run_part};
@@ -31,6 +34,10 @@ pub struct Args {
     /// run normally, with a warning.
     #[arg(long, default_value_t = 80)]
     priority: i32,
+    /// Where in each millisecond both loops put their deadlines (the thread's `phase`; default
+    /// the framework's, off the kernel tick). `--phase 0us` puts them on the tick boundaries.
+    #[arg(long, value_parser = mca_config::parse_duration)]
+    phase: Option<Duration>,
 }
 
 const PERIOD_NS: u64 = 1_000_000;
@@ -39,7 +46,7 @@ const PERIOD_NS: u64 = 1_000_000;
 const SPIN_NS: u64 = 250_000;
 
 /// The bare loop: lateness of every wake-up, and the achieved rate.
-fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
+fn bare(seconds: f64, priority: i32, phase: Duration) -> (Vec<u64>, f64) {
     std::thread::spawn(move || {
         set_low_timer_slack();
         if priority > 0 {
@@ -47,7 +54,7 @@ fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
         }
         let n = (seconds * 1e9 / PERIOD_NS as f64).round() as usize;
         let mut late = Vec::with_capacity(n);
-        let mut deadline = mono_ns() + PERIOD_NS;
+        let mut deadline = first_deadline(mono_ns(), PERIOD_NS, phase.as_nanos() as u64, SPIN_NS);
         let first = deadline;
         let mut last = deadline;
         for _ in 0..n {
@@ -72,7 +79,11 @@ fn bare(seconds: f64, priority: i32) -> (Vec<u64>, f64) {
 }
 
 /// One framework block: the thread's summary and its lateness samples (ns).
-fn framework(seconds: f64, priority: i32) -> anyhow::Result<(mca_runtime::StatsSummary, Vec<u32>)> {
+fn framework(
+    seconds: f64,
+    priority: i32,
+    phase: Duration,
+) -> anyhow::Result<(mca_runtime::StatsSummary, Vec<u32>)> {
     let prio = if priority > 0 {
         format!("priority = {priority}\n")
     } else {
@@ -84,10 +95,12 @@ name = "bench-cycle"
 [parts.rt.threads.main]
 cycle = "1ms"
 spin = "250us"
+phase = "{phase}ns"
 {prio}[modules.plant]
 type = "demo.plant"
 part = "rt"
-"#
+"#,
+        phase = phase.as_nanos()
     );
     let text = text.as_str();
     let registry = crate::registry::registry()?;
@@ -117,6 +130,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         eprintln!("warning: SCHED_FIFO not permitted; both loops run with normal scheduling");
     }
     let priority = if fifo { a.priority } else { 0 };
+    let period = Duration::from_nanos(PERIOD_NS);
+    let phase = a.phase.unwrap_or(mca_config::default_phase(period));
+    if phase >= period {
+        anyhow::bail!("--phase must be shorter than the 1 ms cycle");
+    }
     let block_s = a.seconds / f64::from(a.blocks);
     let (mut late, mut ours_late) = (Vec::new(), Vec::new());
     let (mut rate_error, mut base_rate_error) = (0.0f64, 0.0f64);
@@ -124,8 +142,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let (mut cycles, mut overruns, mut exec_us) = (0u64, 0u64, 0.0);
     let (mut p50s, mut b50s) = (Vec::new(), Vec::new());
     for _ in 0..a.blocks {
-        let (l, base_rate) = bare(block_s, priority);
-        let (ours, ol) = framework(block_s, priority)?;
+        let (l, base_rate) = bare(block_s, priority, phase);
+        let (ours, ol) = framework(block_s, priority, phase)?;
         // The worst block's rate error counts; the rates reported are block means.
         base_rate_error = base_rate_error.max((base_rate - 1000.0).abs() / 1000.0);
         rate_error = rate_error.max((ours.rate_hz - 1000.0).abs() / 1000.0);
@@ -159,7 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             "samples": ours_late.len(), "baseline_samples": late.len(),
             "mean_exec_us": exec_us / (cycles.max(1) as f64),
             "blocks": a.blocks, "block_p50_us": p50s, "baseline_block_p50_us": b50s,
-            "priority": priority,
+            "priority": priority, "phase_us": phase.as_secs_f64() * 1e6,
             "target_met": met,
         }),
     );
