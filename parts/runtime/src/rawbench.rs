@@ -177,7 +177,7 @@ pub fn raw_ping(
     Ok(out)
 }
 
-/// A stop flag for the echo peer process, set by SIGTERM.
+/// A stop flag for a peer process (`mca bench edge` has SIGTERM set it).
 pub fn stop_flag() -> Arc<AtomicBool> {
     Arc::new(AtomicBool::new(false))
 }

@@ -77,10 +77,10 @@ fn starts(id: i64, phase: Option<&str>) -> Vec<u64> {
 }
 
 /// The median of how far past `phase` (within the 2 ms period) the cycles started.
-fn median_past(mut at: Vec<u64>, phase: u64) -> u64 {
+fn median_past(at: Vec<u64>, phase: u64) -> u64 {
     assert!(at.len() > 30, "the thread ran: {} cycles", at.len());
     let mut past: Vec<u64> = at
-        .drain(..)
+        .into_iter()
         .map(|a| (a + 2_000_000 - phase) % 2_000_000)
         .collect();
     past.sort_unstable();

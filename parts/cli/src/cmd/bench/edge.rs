@@ -121,8 +121,9 @@ pub struct PingArgs {
     out: PathBuf,
 }
 
-/// What both raw peers do first: a stop flag that SIGTERM sets, and this thread on `cpu`.
-fn raw_peer_start(cpu: Option<usize>) -> anyhow::Result<Arc<AtomicBool>> {
+/// What every peer process does first: a stop flag that SIGTERM sets, and this thread on `cpu`
+/// (the framework ping's CPUs are in its config: `None`).
+fn peer_start(cpu: Option<usize>) -> anyhow::Result<Arc<AtomicBool>> {
     let stop = rawbench::stop_flag();
     signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
     if let Some(c) = cpu {
@@ -133,7 +134,7 @@ fn raw_peer_start(cpu: Option<usize>) -> anyhow::Result<Arc<AtomicBool>> {
 
 /// Runs the raw echo until SIGTERM.
 pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
-    let stop = raw_peer_start(a.cpu)?;
+    let stop = peer_start(a.cpu)?;
     let t = Transport::new(&a.prefix)?;
     rawbench::raw_echo(&t, a.width, &stop)?;
     Ok(ExitCode::SUCCESS)
@@ -142,7 +143,7 @@ pub fn raw_echo(a: PeerArgs) -> anyhow::Result<ExitCode> {
 /// Runs the raw ping until SIGTERM, then writes its round trips.
 pub fn raw_ping(a: PingArgs) -> anyhow::Result<ExitCode> {
     let width = a.width.context("--width")?;
-    let stop = raw_peer_start(a.cpu)?;
+    let stop = peer_start(a.cpu)?;
     let t = Transport::new(&a.prefix)?;
     let anchor = Anchor::now();
     let r = rawbench::raw_ping(&t, width, a.capacity, &stop)?;
@@ -153,8 +154,7 @@ pub fn raw_ping(a: PingArgs) -> anyhow::Result<ExitCode> {
 /// Runs part `ping` of the config (its `bench.ping` module) until SIGTERM, then writes the
 /// module's round trips. Nothing collects them while it runs: the raw ping has no such thread.
 pub fn framework_ping(a: PingArgs) -> anyhow::Result<ExitCode> {
-    let stop = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    let stop = peer_start(None)?;
     let config = a.config.context("--config")?;
     let registry = crate::registry::registry()?;
     let sys = mca_config::load(&config, &registry).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -163,7 +163,6 @@ pub fn framework_ping(a: PingArgs) -> anyhow::Result<ExitCode> {
         stop,
         duration: None,
     };
-    let _ = mca_demo_modules::ping_stats();
     mca_demo_modules::reserve_ping_stats(a.capacity);
     let anchor = Anchor::now();
     mca_runtime::run_part(&sys, "ping", &registry, &opts, |_| {})?;
